@@ -106,6 +106,24 @@ def generated_path() -> Path:
     raise RuntimeError(f"cannot write the generated MAVLink dialect anywhere: {last_err}")
 
 
+def _write_bytecode(path: Path) -> None:
+    """Compile the generated module to its ``__pycache__`` file once, even under PYTHONDONTWRITEBYTECODE.
+
+    The module is 1.8 MB of source: compiling it costs every process about 0.3 CPU s and 30 MiB, while
+    loading the compiled file takes a few milliseconds.  The interpreter reads a valid cache file even when
+    it is told not to write one, so writing it here (atomically, as py_compile does) is enough.  A
+    read-only folder only means the compile happens at import, as before."""
+    import py_compile
+
+    cached = Path(importlib.util.cache_from_source(str(path)))
+    if cached.exists() and cached.stat().st_mtime >= path.stat().st_mtime:
+        return
+    try:
+        py_compile.compile(str(path), cfile=str(cached), doraise=True)
+    except (OSError, py_compile.PyCompileError):
+        pass
+
+
 def dialect() -> ModuleType:
     """The generated pymavlink module for the project dialect (MAVLink 2)."""
     global _module
@@ -113,6 +131,7 @@ def dialect() -> ModuleType:
         if _module is None:
             os.environ.setdefault("MAVLINK20", "1")
             path = generated_path()
+            _write_bytecode(path)
             spec = importlib.util.spec_from_file_location(f"hovercraft_mavlink_{path.stem}", path)
             assert spec and spec.loader
             mod = importlib.util.module_from_spec(spec)

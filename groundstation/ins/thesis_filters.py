@@ -18,13 +18,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from filterpy.kalman import KalmanFilter
 
 from .config import Geometry
 from .equations import (cricket_heading, cricket_heading_variance, heading_process_noise, heading_transition,
                         magnetometer_aid, mechanization_step, rotate_body_to_room,
                         velocity_process_noise, velocity_transition, wrap_angle)
 from .estimate import NavEstimate
+from .kalman_filter_class import kalman_filter_class
 from .fusion import output_at_reference_point
 
 _H1 = np.array([[1.0, 0.0]])
@@ -88,6 +88,7 @@ class ThesisChain:
         self.mag_count = 0
         self.last_nis = {}
         self.gated = 0           # aids skipped by the innovation gate
+        KalmanFilter = kalman_filter_class()
         kf1 = KalmanFilter(dim_x=2, dim_z=1)
         kf1.x = np.zeros(2)
         kf1.P = np.diag(np.asarray(cfg["P1_0"], float))
