@@ -16,13 +16,11 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .telemetry.trace import as_trace  # noqa: E402
+from .telemetry.trace import as_trace
 
 # (column, file stem, title, y label) — Figures 6.7-6.12 (a)-(d)
 STATE_PLOTS = (
@@ -34,6 +32,24 @@ STATE_PLOTS = (
 REAL_STYLE = {"color": "tab:blue", "linestyle": "-", "linewidth": 1.2}
 IDEAL_STYLE = {"color": "tab:red", "linestyle": "--", "linewidth": 1.4}
 EST_STYLE = {"color": "0.55", "linestyle": "-", "linewidth": 0.6, "alpha": 0.8}
+
+
+def new_figure(figsize: tuple[float, float], nrows: int = 1, *, sharex: bool = False,
+               margins: dict | None = None):
+    """A figure with its own Agg canvas (no pyplot: no figure manager, nothing to close) and ``nrows``
+    stacked axes.  The margins are fixed (``subplots_adjust``) rather than found by ``tight_layout``, which
+    draws every text once more to measure it: with six figures per run it was half the plotting time."""
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrows, 1, sharex=sharex, squeeze=False)[:, 0]
+    fig.subplots_adjust(**(margins or {}))
+    return fig, axes
+
+
+# Fixed margins (fractions of the figure) for the figure sizes below, checked by eye against the labels.
+STATE_MARGINS = {"left": 0.11, "right": 0.98, "bottom": 0.13, "top": 0.91}
+FORCE_MARGINS = {"left": 0.10, "right": 0.98, "bottom": 0.10, "top": 0.93, "hspace": 0.08}
+PATH_MARGINS = {"left": 0.09, "right": 0.73, "bottom": 0.08, "top": 0.94}
 
 
 def _col(trace, name):
@@ -96,7 +112,7 @@ def make_plots(out_dir: str | os.PathLike, trace, ideal_trace=None, room: dict |
     label = "real" if ideal is not None else "true"
     marks = settling_marks(trace, mission)
     for col, stem, ttl, ylab in STATE_PLOTS:
-        fig, ax = plt.subplots(figsize=(7.0, 3.6))
+        fig, (ax,) = new_figure((7.0, 3.6), margins=STATE_MARGINS)
         y = _col(trace, col)
         if y is not None:
             ax.plot(t, y, label=f"{label} autopilot", **REAL_STYLE)
@@ -113,10 +129,8 @@ def make_plots(out_dir: str | os.PathLike, trace, ideal_trace=None, room: dict |
         ax.set_title(f"{title}: {ttl}" if title else ttl)
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize=8)
-        fig.tight_layout()
         p = out / f"{stem}.png"
         fig.savefig(p, dpi=dpi)
-        plt.close(fig)
         paths.append(p)
     paths.append(_path_plot(out / "path.png", trace, ideal, room, title, dpi, waypoints_of(mission)))
     paths.append(_force_plot(out / "forces.png", trace, title, dpi))
@@ -137,7 +151,8 @@ def waypoints_of(mission) -> list:
 def _path_plot(p: Path, trace, ideal, room, title, dpi, waypoints=()) -> Path:
     # Room frame of thesis ch. 2: x, y in the floor plane, z into it, angles clockwise from x.  Plotting x to
     # the right and y downwards keeps the picture's clockwise the thesis's clockwise.
-    fig, ax = plt.subplots(figsize=(6.4, 6.4))
+    # wider than tall: the legend sits right of the square axes
+    fig, (ax,) = new_figure((8.6, 6.4), margins=PATH_MARGINS)
     for trc, style, lab in ((trace, REAL_STYLE, "true path"), (ideal, IDEAL_STYLE, "ideal path")):
         x, y = _col(trc, "x"), _col(trc, "y")
         ok = None if x is None or y is None else np.flatnonzero(np.isfinite(x) & np.isfinite(y))
@@ -182,15 +197,13 @@ def _path_plot(p: Path, trace, ideal, room, title, dpi, waypoints=()) -> Path:
     ax.set_title(f"{head} (z into the floor: y down, angles clockwise)", fontsize=10)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, borderaxespad=0.0)
-    fig.tight_layout()
-    fig.savefig(p, dpi=dpi, bbox_inches="tight")
-    plt.close(fig)
+    fig.savefig(p, dpi=dpi)
     return p
 
 
 def _force_plot(p: Path, trace, title, dpi) -> Path:
     t = np.asarray(trace.column("t"), dtype=float)
-    fig, axes = plt.subplots(2, 1, figsize=(7.0, 4.8), sharex=True)
+    fig, axes = new_figure((7.0, 4.8), 2, sharex=True, margins=FORCE_MARGINS)
     for ax, axis in zip(axes, ("x", "y")):
         for col, style, lab in ((f"f{axis}_cmd", {"color": "tab:orange", "linewidth": 1.0}, "commanded"),
                                 (f"f{axis}_applied", {"color": "tab:purple", "linewidth": 1.0,
@@ -204,9 +217,7 @@ def _force_plot(p: Path, trace, title, dpi) -> Path:
         ax.legend(loc="best", fontsize=8)
     axes[-1].set_xlabel("time (s)")
     axes[0].set_title(f"{title}: body forces" if title else "body forces")
-    fig.tight_layout()
     fig.savefig(p, dpi=dpi)
-    plt.close(fig)
     return p
 
 
@@ -219,8 +230,10 @@ def thesis_figure(path: str | os.PathLike, title: str, curves, variables=("vx", 
     """One PNG of a thesis figure: a panel per variable, (a) V_X, (b) V_Y, (c) Ω[, (d) θ], stacked, each
     with every curve of ``curves`` = [(label, trace, style dict), ...] on the same axes and units."""
     labels = {c: (ttl, ylab) for c, _s, ttl, ylab in STATE_PLOTS}
-    fig, axes = plt.subplots(len(variables), 1, figsize=(7.2, 2.3 * len(variables) + 0.6), sharex=True)
-    axes = np.atleast_1d(axes)
+    height = 2.3 * len(variables) + 0.6
+    fig, axes = new_figure((7.2, height), len(variables), sharex=True,
+                           margins={"left": 0.11, "right": 0.98, "bottom": 0.5 / height,
+                                    "top": 1.0 - 0.55 / height, "hspace": 0.3})
     for k, (ax, var) in enumerate(zip(axes, variables)):
         for lab, trc, style in curves:
             trc = as_trace(trc)
@@ -234,9 +247,7 @@ def thesis_figure(path: str | os.PathLike, title: str, curves, variables=("vx", 
     axes[0].legend(loc="best", fontsize=7)
     axes[-1].set_xlabel("time (s)")
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(p, dpi=dpi)
-    plt.close(fig)
     return p

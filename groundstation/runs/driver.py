@@ -122,11 +122,20 @@ def run_missions(missions, opts: RunOptions) -> list[Outcome]:
     check_urls(opts)
     outcomes = []
     report_dir = None
-    for m in missions:
-        mission = apply_overrides(m, opts)
-        out = output_dir(opts, mission, len(missions))
-        outcomes.append(run_one(mission, out, opts))
-        report_dir = out.parent if len(missions) > 1 else out
+    plotter = None
+    if opts.plots:
+        from ..plot_worker import PlotWorker
+
+        plotter = PlotWorker(start_now=not (opts.realtime or opts.link_url))
+    try:
+        for m in missions:
+            mission = apply_overrides(m, opts)
+            out = output_dir(opts, mission, len(missions))
+            outcomes.append(run_one(mission, out, opts, plotter))
+            report_dir = out.parent if len(missions) > 1 else out
+    finally:
+        if plotter is not None:
+            plotter.finish()
     if opts.report:
         from ..report import write_report
 
@@ -135,10 +144,11 @@ def run_missions(missions, opts: RunOptions) -> list[Outcome]:
     return outcomes
 
 
-def run_one(mission, out: Path, opts: RunOptions) -> Outcome:
+def run_one(mission, out: Path, opts: RunOptions, plotter=None) -> Outcome:
     """Fly ``mission`` and write its outputs into ``out``.  When the run fails (a link that cannot be opened,
     an agent that never answers) an output folder this call created is removed again, so a failed run leaves
-    nothing behind (e2e test: ``hover-gs run M --link serial:/dev/does-not-exist`` left a lone tlog)."""
+    nothing behind (e2e test: ``hover-gs run M --link serial:/dev/does-not-exist`` left a lone tlog).
+    ``plotter``: a :class:`~groundstation.plot_worker.PlotWorker` drawing the plots; None: drawn here."""
     from links.transport import LinkError
 
     from ..errors import UserError
@@ -146,7 +156,7 @@ def run_one(mission, out: Path, opts: RunOptions) -> Outcome:
     preflight_vehicle(mission, opts)
     created = [p for p in [out, *out.parents] if not p.exists()]
     try:
-        return _run_one(mission, out, opts)
+        return _run_one(mission, out, opts, plotter)
     except (UserError, LinkError):   # not on Ctrl-C: an interrupted run keeps its tlog
         if created:
             _remove_created(out, created)
@@ -188,7 +198,7 @@ def _remove_created(out: Path, created: list[Path]) -> None:
             break
 
 
-def _run_one(mission, out: Path, opts: RunOptions) -> Outcome:
+def _run_one(mission, out: Path, opts: RunOptions, plotter=None) -> Outcome:
     from ..telemetry import metrics as metrics_mod
     from ..telemetry.tlog import TlogWriter
     from ..telemetry.files import write_atomic
@@ -271,10 +281,13 @@ def _run_one(mission, out: Path, opts: RunOptions) -> Outcome:
     metrics["wall_time_s"] = round(time.perf_counter() - wall0, 3)
     write_atomic(out / "metrics.json", json.dumps(metrics, indent=2, default=_json_default) + "\n")
     if opts.plots:
-        from ..plots import make_plots
+        ideal = None if ideal_rows is rows else ideal_rows
+        if plotter is not None:
+            plotter.submit(out, trace, ideal, mission.room, mission.name, mission)
+        else:
+            from ..plots import make_plots
 
-        make_plots(out, trace, None if ideal_rows is rows else ideal_rows, mission.room, title=mission.name,
-                   mission=mission)
+            make_plots(out, trace, ideal, mission.room, title=mission.name, mission=mission)
     _say(opts, summary_line(mission, metrics, out))
     sup = (result.extra.get("supervision") if result is not None else None) or {}
     verdict = sup.get("verdict", "clean")

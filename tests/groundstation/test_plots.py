@@ -3,8 +3,6 @@ from __future__ import annotations
 
 import struct
 
-import matplotlib
-
 from groundstation.plots import make_plots
 from groundstation.telemetry.trace import write_trace, read_trace
 
@@ -30,7 +28,6 @@ def test_plots_real_with_ideal_overlay(tmp_path):
     for p in paths:
         w, h, n = _png_size(p)
         assert n > 5000 and w > 300 and h > 200, p.name
-    assert matplotlib.get_backend().lower() == "agg"
 
 
 def test_plots_from_csv_without_ideal_or_room(tmp_path):
