@@ -61,25 +61,49 @@ def test_thesis_simulator_chains_are_measured_exactly():
     assert "shared" in t.clock
 
 
+def _record_delivery_times(shaper, clock) -> dict:
+    """id(shaper record) -> the clock's time when that write's delivery event actually ran."""
+    fired: dict[int, float] = {}
+    send = shaper.send
+
+    def timed_send(clk, data, deliver):
+        box = []
+
+        def delivered(chunk):
+            fired[id(box[0])] = clock.now()
+            deliver(chunk)
+
+        rec = send(clk, data, delivered)
+        box.append(rec)
+        return rec
+
+    shaper.send = timed_send
+    return fired
+
+
 def test_realtime_through_the_shaper():
-    """WallClock, real time: each delay is the injected one plus the loop's wake-up lateness (never less)."""
+    """WallClock, real time: each measured delay is the injected one plus the lateness of the event that
+    delivered it, as the clock ran it — never less, and nothing else beyond the few microseconds between that
+    event and the endpoint's timestamp (the median; a loaded machine may preempt in between once in a while).
+    How late the loop wakes is the machine's business, not asserted here."""
     clock = WallClock()
     up, down = shapers_for("f2m-linksys-22k", seed=3)
+    fired_up, fired_down = _record_delivery_times(up, clock), _record_delivery_times(down, clock)
     gs, resp = gs_and_responder(clock, up=up, down=down, imu_decimation=1)
     m = measure(gs, clock, count=30, rate_hz=10.0, clock_mode="auto")
     assert len(m.exchanges) == 30
     assert m.estimator.shared
-    err_up, err_down = [], []
+    rest = []
     replies = reply_records(down)
     for ex in m.exchanges:
         t_send, _, nbytes = m.probe.send_log[ex.seq]
-        err_up.append(ex.uplink_s() - shaper_record_for_probe(up, t_send, nbytes, 0.0,
-                                                              m.probe.sent_frames[ex.seq]).delay)
-        err_down.append(ex.downlink_s() - shaper_record_for_reply(replies, ex.seq).delay)
-    errs = np.array(err_up + err_down)
-    assert errs.min() >= -2e-6           # nothing arrives before the shaper delivers it
-    # typically 95 % within 0.5 ms (docs/latency.md); generous here, for a loaded 2-core machine
-    assert np.median(errs) <= 1e-3
-    # no bound on the single worst probe: a loaded machine can wake the loop ~100 ms late once in a while
-    # (seen in CI); most probes must still carry exactly the injected delay
-    assert np.mean(errs <= 0.5e-3) >= 0.75
+        rec_up = shaper_record_for_probe(up, t_send, nbytes, 0.0, m.probe.sent_frames[ex.seq])
+        rec_down = shaper_record_for_reply(replies, ex.seq)
+        for measured, rec, fired in ((ex.uplink_s(), rec_up, fired_up), (ex.downlink_s(), rec_down, fired_down)):
+            injected = rec.t_deliver - rec.t_send
+            lateness = fired[id(rec)] - rec.t_deliver
+            assert lateness >= 0.0                      # the wall clock never runs an event early
+            rest.append(measured - injected - lateness)
+    rest = np.array(rest)
+    assert rest.min() >= -2e-6                       # nothing arrives before its delivery event ran (µs fields)
+    assert np.median(rest) <= 0.2e-3

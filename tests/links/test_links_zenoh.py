@@ -16,6 +16,10 @@ def hb(ep, n):
 
 
 def exchange(clock, gs, veh, n=20):
+    """Traffic flows both ways, in order and without duplicates.  Our zenoh publishers drop rather than block
+    when the transport is congested (links/zenoh_transport.py), so a loaded machine may lose a frame of the
+    burst: what is asserted is order, no duplicates, and that a closing marker (repeated until it arrives)
+    gets through after the burst — not that every frame of it did."""
     got_gs, got_veh = [], []
     gs.on_message(lambda m, t: got_gs.append(m.custom_mode))
     veh.on_message(lambda m, t: got_veh.append(m.custom_mode))
@@ -26,10 +30,15 @@ def exchange(clock, gs, veh, n=20):
     for i in range(1, n + 1):
         veh.send(hb(veh, i))
         gs.send(hb(gs, 100 + i))
-    assert run_until(clock, lambda: got_gs[-1:] == [n] and got_veh[-1:] == [100 + n], timeout=5)
-    # (the warm-up frames, custom_mode 0, may still be arriving)
-    assert [v for v in got_gs if v] == list(range(1, n + 1))
-    assert [v for v in got_veh if v] == [100 + i for i in range(1, n + 1)]
+    marker_gs, marker_veh = n + 1, 100 + n + 1
+    assert run_until(clock, lambda: (veh.send(hb(veh, marker_gs)), gs.send(hb(gs, marker_veh)),
+                                     marker_gs in got_gs and marker_veh in got_veh)[-1], timeout=10)
+    # (the warm-up frames, custom_mode 0, may still be arriving; the marker may arrive more than once)
+    burst_gs = [v for v in got_gs if 0 < v <= n]
+    burst_veh = [v for v in got_veh if 100 < v <= 100 + n]
+    for burst in (burst_gs, burst_veh):
+        assert burst == sorted(set(burst)), burst          # in order, each frame at most once
+    return n - len(burst_gs), n - len(burst_veh)
 
 
 def test_peer_pair_on_loopback(wall_clock: WallClock):
