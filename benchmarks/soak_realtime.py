@@ -94,7 +94,8 @@ def main() -> int:
                     samples.append((now - t_first, gs, rss_kib(agent) if agent else None))
             time.sleep(1.0)
         log = proc.stdout.read()
-        if proc.returncode != 0 or len(samples) < 3:
+        # exit 3 = the mission completed degraded (late steps on a busy machine): its memory still counts
+        if proc.returncode not in (0, 3) or len(samples) < 3:
             print(log)
             print(f"hover-gs exited with {proc.returncode} after {len(samples)} samples")
             return 1
@@ -119,7 +120,7 @@ def main() -> int:
               + " ".join(f"{gs[min(i, len(gs) - 1)]:.1f}" for i in marks))
         print(f"goal: ground-station growth < {GOAL_MB} MB over the run: {'met' if growth < GOAL_MB else 'NOT met'} "
               f"({growth:+.2f} MB)")
-        print(log.strip().splitlines()[-1] if log.strip() else "")
+        print("\n".join(log.strip().splitlines()[-2:]) if log.strip() else "")
         return 0
     finally:
         shutil.rmtree(work, ignore_errors=True)

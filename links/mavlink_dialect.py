@@ -43,12 +43,13 @@ def _cache_key() -> str:
     import pymavlink
 
     version = getattr(pymavlink, "__version__", "")
-    try:
-        from importlib.metadata import version as _v
+    if not version:   # importlib.metadata costs ~0.1 s of start-up: only when pymavlink does not say
+        try:
+            from importlib.metadata import version as _v
 
-        version = _v("pymavlink")
-    except Exception:
-        pass
+            version = _v("pymavlink")
+        except Exception:
+            pass
     h = hashlib.sha256(XML_PATH.read_bytes())
     h.update(version.encode())
     return h.hexdigest()[:16]

@@ -2,6 +2,7 @@
 (docs/design.md: the two packages meet only through MAVLink and data files)."""
 from __future__ import annotations
 
+import functools
 from importlib.metadata import entry_points
 
 from ..errors import UserError
@@ -9,8 +10,10 @@ from ..errors import UserError
 GROUP = "hovercraft_gs.embedded_vehicle"
 
 
+@functools.cache
 def load_embedded_vehicle(name: str = "emulated"):
-    """The ``start_embedded_vehicle(clock, transport, spec)`` callable registered under ``name``."""
+    """The ``start_embedded_vehicle(clock, transport, spec)`` callable registered under ``name`` (looked up
+    once per process: scanning the installed distributions' entry points costs tens of milliseconds)."""
     for ep in entry_points(group=GROUP):
         if ep.name == name:
             return ep.load()
