@@ -84,8 +84,10 @@ def _host_port(url: str, rest: str, scheme: str) -> tuple[str, int]:
 
 
 # A live link runs for hours: its shapers keep only their last writes (100,000 by default, ~25 MB a direction,
-# grew the ground station's memory ~4 MB/min until full in a realtime run).
-LIVE_SHAPER_LOG = 1000
+# grew the ground station's memory ~4 MB/min until full in a realtime run).  Nothing reads a live link's log
+# but a debugger, so it keeps the last 100 (1000 records and their frames were ~0.4 MB of a realtime soak's
+# first-minute growth).
+LIVE_SHAPER_LOG = 100
 _PORTED_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws")
 
 
