@@ -95,6 +95,7 @@ def current_section(text: str) -> str:
 
 def update_readme(path: Path) -> str:
     path = Path(path)
+    current_section(path.read_text())          # a file without the markers: say so before a minute of runs
     section = render_section(collect())
     path.write_text(splice(path.read_text(), section))
     return section

@@ -227,6 +227,21 @@ async def last(aiter_, seconds: float):
     return got
 
 
+async def every(aiter_, seconds: float) -> list:
+    """Every item an async iterator gave within ``seconds``."""
+    got = []
+
+    async def take():
+        async for v in aiter_:
+            got.append(v)
+
+    try:
+        await asyncio.wait_for(take(), seconds)
+    except asyncio.TimeoutError:
+        pass
+    return got
+
+
 def mavsdk_server_stop(drone) -> None:
     server = getattr(drone, "_server_process", None)
     if server is not None and server.poll() is None:

@@ -14,8 +14,8 @@ import math
 import time
 
 import pytest
-from client_harness import (GroundStation, MavProxy, first, free_port, last, mavsdk_connect, mavsdk_server_stop,
-                            run_async)
+from client_harness import (GroundStation, MavProxy, every, first, free_port, last, mavsdk_connect,
+                            mavsdk_server_stop, run_async)
 
 STICK_S = 2.0          # how long each pilot holds the stick
 STICK_X = 0.6          # MAVSDK manual_control x (forward) in -1..1; rc 3 1800 us is the same 0.6 of full stick
@@ -30,10 +30,13 @@ async def _mavsdk_session(port: int, rec: dict) -> None:
     drone = await mavsdk_connect(port, timeout=45)
     try:
         rec["params"] = await asyncio.wait_for(drone.param.get_all_params(), 30)
-        # the attitude just before and just after the heading: the estimate may move meanwhile
+        # every attitude from 1 s before the heading read to 0.5 s after it: the estimate may move meanwhile,
+        # and the heading MAVSDK hands out is the last one it received (on a busy machine, a while ago)
         rec["attitude_euler"] = await first(drone.telemetry.attitude_euler(), 10)
+        attitudes = asyncio.ensure_future(every(drone.telemetry.attitude_euler(), 1.5))
+        await asyncio.sleep(1.0)
         rec["heading"] = await first(drone.telemetry.heading(), 10)
-        rec["attitude_after"] = await first(drone.telemetry.attitude_euler(), 10)
+        rec["attitudes"] = [rec["attitude_euler"]] + await attitudes
         rec["position_velocity_ned"] = await first(drone.telemetry.position_velocity_ned(), 10)
         rec["position"] = await first(drone.telemetry.position(), 10)
         rec["home"] = await first(drone.telemetry.home(), 10)
@@ -118,11 +121,12 @@ def test_mavsdk_sees_the_estimate_on_the_map(session):
     s = session["sdk"]
     assert s["heading"] is not None and s["attitude_euler"] is not None and s["position_velocity_ned"] is not None
     # at rest at the room origin, heading 0 in the room: true heading = the room x axis's 30 deg
-    yaws = sorted((s["attitude_euler"].yaw_deg, s["attitude_after"].yaw_deg))
-    assert abs(yaws[0]) < 10.0 and abs(yaws[1]) < 10.0
-    # true heading = room heading + the room x axis's heading, between the attitude read before and after it
+    yaws = [a.yaw_deg for a in s["attitudes"]]
+    assert len(yaws) >= 3 and max(abs(y) for y in yaws) < 10.0
+    # true heading = room heading + the room x axis's heading: one of the attitudes around the heading read (its
+    # integer-degree field: 0.5 deg either way)
     in_room = (s["heading"].heading_deg - ORIGIN["x_heading_deg"] + 180) % 360 - 180
-    assert yaws[0] - 0.5 <= in_room <= yaws[1] + 0.5, (yaws, in_room)
+    assert min(yaws) - 0.5 <= in_room <= max(yaws) + 0.5, (yaws, in_room)
     pos = s["position_velocity_ned"].position
     assert math.hypot(pos.north_m, pos.east_m) < 0.5
     assert s["position"].latitude_deg == pytest.approx(ORIGIN["lat_deg"], abs=1e-5)    # ~1 m

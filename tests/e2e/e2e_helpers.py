@@ -7,6 +7,7 @@ vehicle file's numbers, kinematics, pymavlink's own decoder, a second run.
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
 import shutil
@@ -134,3 +135,18 @@ def assert_one_error_line(proc: subprocess.CompletedProcess, *needles: str, code
     for n in needles:
         assert n in lines[0], (n, lines[0])
     return lines[0]
+
+
+def assert_realtime_mission_completed(proc, out: Path) -> dict:
+    """A realtime mission flew to its end: exit 0 (clean) or exit 3 (completed degraded) *for late control steps
+    only* — what a busy machine does to a wall-clock loop, which the ground station must then count and say.
+    Either way metrics.json's supervision block agrees with the exit code and the stderr line.  Returns it."""
+    assert proc.returncode in (0, 3), proc.stderr
+    sup = json.loads((out / "metrics.json").read_text())["meta"]["supervision"]
+    assert sup["link_lost"]["count"] == 0 and sup["vehicle_failsafes"]["count"] == 0, (sup, proc.stderr)
+    if proc.returncode == 0:
+        assert sup["verdict"] == "clean", sup
+    else:
+        assert sup["verdict"] == "degraded" and sup["late_fraction"] > 0.01, sup
+        assert f"{sup['steps_late']} of {sup['steps']} control steps late" in proc.stderr
+    return sup

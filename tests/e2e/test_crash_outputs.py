@@ -131,7 +131,9 @@ def test_sigkill_of_a_realtime_ground_station_loses_under_0p2_s(tmp_path, dialec
     lost_rows_s = writable - t_rows[-1]
     print(f"trace.csv: {len(body)} rows, the last {trace_loss_s:.3f} s before the kill, "
           f"{lost_rows_s:.3f} s short of what the logged steps and truth allowed")
-    assert len(ctrl) >= len(body)
+    # the two files are flushed on their own (each at least every 100 ms): either may hold the last few steps
+    # the other lost, never more than the loss bound's worth
+    assert abs(len(ctrl) - len(body)) <= LOSS_LIMIT_S / 0.02
     assert lost_rows_s <= LOSS_LIMIT_S
     assert not (out / "metrics.json").exists()
     assert not [p for p in out.iterdir() if p.name.startswith(".metrics.json")]

@@ -1,6 +1,6 @@
 """``hover-gs sim --realtime`` (the agent as its own ``hover-vehicle`` process, wall clock, a real link) over a pty
 pair and over zenoh on loopback; ``--forward`` to pymavlink and to MAVProxy during a realtime run.  Each run: exit
-0, about duration / 20 ms trace rows, and the agent process gone afterwards (issue 7)."""
+0 (or 3 for late steps alone, on a busy machine), about duration / 20 ms trace rows, and the agent process gone afterwards (issue 7)."""
 from __future__ import annotations
 
 import os
@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from e2e_helpers import (CONTROL_PERIOD_S, CORE_COLUMNS, HOVER_GS, REPO, column, env, free_udp_port,
-                         processes_mentioning, read_trace, write_mission)
+from e2e_helpers import (CONTROL_PERIOD_S, CORE_COLUMNS, HOVER_GS, REPO, assert_realtime_mission_completed, column,
+                         env, free_udp_port, processes_mentioning, read_trace, write_mission)
 
 DURATION = 3.0
 INITIAL = {"vx": 0.2, "vy": -0.3, "omega": 1.0}
@@ -105,7 +105,7 @@ def pty_run(tmp_path_factory):
 
 def test_realtime_over_pty_pair(pty_run):
     p, seen, alive = pty_run["proc"], pty_run["seen"], pty_run["alive"]
-    assert p.returncode == 0, p.stderr
+    assert_realtime_mission_completed(p, pty_run["out"])
     assert seen, "no hover-vehicle agent process was seen during the run"
     assert any("hover-vehicle" in c or "agent.cli" in c for c in seen.values())
     assert any("serial:/dev/" in c for c in seen.values())       # the agent's end of the pty pair
@@ -187,7 +187,7 @@ def zenoh_run(tmp_path_factory, dialect_installed):
 
 def test_realtime_over_zenoh(zenoh_run):
     p, seen, alive = zenoh_run["proc"], zenoh_run["seen"], zenoh_run["alive"]
-    assert p.returncode == 0, p.stderr
+    assert_realtime_mission_completed(p, zenoh_run["out"])
     assert seen and any("zenoh:tcp/127.0.0.1:" in c for c in seen.values())
     assert not alive, f"agent processes left behind: {alive}"
     check_realtime_outputs(zenoh_run["out"])
@@ -196,7 +196,7 @@ def test_realtime_over_zenoh(zenoh_run):
 def test_forward_to_pymavlink_during_realtime(zenoh_run):
     """pymavlink receives the vehicle's stream (sysid 1), the GS's HEARTBEAT (255/190) and its estimates
     (ATTITUDE, LOCAL_POSITION_NED from 1/191, 10 Hz)."""
-    assert zenoh_run["proc"].returncode == 0, zenoh_run["proc"].stderr
+    assert_realtime_mission_completed(zenoh_run["proc"], zenoh_run["out"])
     counts, listener = zenoh_run["counts"], zenoh_run["listener"]
     _, rows = read_trace(zenoh_run["out"] / "trace.csv")
     # the vehicle's stream, forwarded: every IMU sample at 152.6 Hz (6.5536 ms tick) and the 1 Hz HEARTBEAT
@@ -224,7 +224,7 @@ def test_forward_to_mavproxy_during_realtime(zenoh_run):
     """MAVProxy (``--master=udpin:...``) sees the vehicle and writes the stream into its own tlog."""
     from pymavlink import mavutil
 
-    assert zenoh_run["proc"].returncode == 0, zenoh_run["proc"].stderr
+    assert_realtime_mission_completed(zenoh_run["proc"], zenoh_run["out"])
     mp_log = zenoh_run["mavproxy_log"]
     assert mp_log.is_file() and mp_log.stat().st_size > 0, (mp_log.parent / "stdout.txt").read_text()
     log = mavutil.mavlink_connection(str(mp_log), dialect="hovercraft")
@@ -244,7 +244,7 @@ def test_realtime_starts_from_mission_initial_state(run, request):
     its emulated world start before the ground station's first command; the craft must not lose its initial
     velocity meanwhile."""
     res = request.getfixturevalue(run)
-    assert res["proc"].returncode == 0, res["proc"].stderr
+    assert_realtime_mission_completed(res["proc"], res["out"])
     _, rows = read_trace(res["out"] / "trace.csv")
     first = next(r for r in rows if r["vx"] not in ("", "nan"))
     assert float(first["t"]) < 0.1
