@@ -146,6 +146,8 @@ def install_into_pymavlink() -> Path:
     """Copy the XML and generated module into pymavlink's dialects so mavutil/mavlogdump know
     ``--dialect hovercraft``.  Returns the installed module path."""
     dst_dir = _pymavlink_dialect_dir()
-    shutil.copy(generated_path(), dst_dir / f"{DIALECT_NAME}.py")
-    shutil.copy(XML_PATH, dst_dir / f"{DIALECT_NAME}.xml")
+    for src, dst in ((generated_path(), dst_dir / f"{DIALECT_NAME}.py"), (XML_PATH, dst_dir / f"{DIALECT_NAME}.xml")):
+        part = dst.with_name(f".{dst.name}.{os.getpid()}.part")
+        shutil.copy(src, part)
+        os.replace(part, dst)     # atomic: a process importing the dialect meanwhile never reads half a file
     return dst_dir / f"{DIALECT_NAME}.py"
