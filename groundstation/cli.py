@@ -18,6 +18,7 @@ from .errors import UserError
 # Order is the order of `hover-gs --help`.
 COMMAND_MODULES = [
     "sim",
+    "sweep",
     "run",
     "vehicles",
     "replay",

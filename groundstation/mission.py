@@ -252,8 +252,22 @@ def _resolve_data_file(mission_path: Path, rel: str) -> Path | None:
 def load_mission(path: str | os.PathLike) -> Mission:
     """Read and validate a mission file.  Raises :class:`MissionError` (file, field, reason) on bad input."""
     path = Path(path)
+    return mission_from_doc(_read_toml(path), path)
+
+
+def read_mission_doc(path: str | os.PathLike) -> dict:
+    """A mission file's TOML document as read (syntax errors as :class:`MissionError`), not yet validated."""
+    return _read_toml(Path(path))
+
+
+def mission_from_doc(doc: dict, path: str | os.PathLike) -> Mission:
+    """Validate a mission document as :func:`load_mission` does a file; ``path`` is the file it stands for
+    (errors name it; data files named in it are found beside it).  ``hover-gs sweep`` changes a mission's
+    document and loads each grid point through here."""
+    path = Path(path)
     r = _Reader(path)
-    doc = _read_toml(path)
+    if not isinstance(doc, dict):
+        r.fail(None, "not a table of mission keys")
     r.no_extra(doc, TOP_KEYS, "")
 
     name = r.string(doc, "name", "")

@@ -35,6 +35,8 @@ class RunOptions:
     from_here: bool = False      # hover-gs run --from-here: start wherever the sensors put the vehicle
     gamepad: str | None = None   # --gamepad /dev/input/eventN: a pilot stick for the manual law
     signing_key_file: str | None = None  # --signing-key FILE: sign everything, require signed frames
+    # hover-gs sweep: (mission, trace rows) -> dict of study figures, kept in metrics.json under "figures"
+    row_figures: object = None
 
 
 @dataclass
@@ -268,6 +270,8 @@ def _run_one(mission, out: Path, opts: RunOptions) -> Outcome:
     metrics = metrics_mod.compute(trace, mission, ideal_rows if ideal_rows is not rows else None)
     if result is not None and result.extra.get("real_time_factor"):
         metrics["real_time_factor"] = round(result.extra["real_time_factor"], 1)
+    if opts.row_figures is not None and rows is not None:
+        metrics["figures"] = opts.row_figures(mission, rows)
     metrics["wall_time_s"] = round(time.perf_counter() - wall0, 3)
     write_atomic(out / "metrics.json", json.dumps(metrics, indent=2, default=_json_default) + "\n")
     if opts.plots:

@@ -1,0 +1,126 @@
+"""Running a sweep's tasks: one task in a process (:func:`run_task`), many in worker processes (:func:`run_tasks`).
+
+Each task is one lockstep run through :func:`groundstation.runs.driver.run_one` — the run ``hover-gs sim``
+makes, so its ``metrics.json`` is the one ``sim`` writes — into the task's own folder (``--keep-runs``) or a
+temporary one removed afterwards.  A run is deterministic for its mission and seed (lockstep, virtual clock),
+so a task gives the same metrics in this process, in any worker process or on a cluster worker; only the
+timing entries (:data:`TIMING_KEYS`) differ.
+
+Workers are forked from a forkserver that has imported the flight code once (:data:`PRELOAD`), so a worker
+starts in milliseconds and holds no thread or lock of the parent (its progress bar runs a thread).
+"""
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+# metrics.json entries that measure this machine, not the run (left out of determinism comparisons)
+TIMING_KEYS = ("wall_time_s", "real_time_factor")
+# What a run imports, imported once in the forkserver (a name that is gone is skipped: ImportError is ignored)
+PRELOAD = ["groundstation.sweep.engine", "groundstation.sweep.grid", "groundstation.sweep.figures",
+           "groundstation.mission", "groundstation.runs.driver", "groundstation.runs.lockstep",
+           "groundstation.telemetry.metrics", "groundstation.telemetry.tlog", "groundstation.supervision",
+           "groundstation.control.registry", "groundstation.control.ideal", "groundstation.control.allocation",
+           "groundstation.control.heading", "groundstation.control.goto", "groundstation.control.manual",
+           "groundstation.control.phase", "groundstation.control.stop", "groundstation.ins.fusion",
+           "groundstation.ins.range_ekf", "groundstation.ins.thesis_filters", "groundstation.latency.monitor",
+           "filterpy.kalman", "links.shaper", "links.profiles", "vehicle_emulator.embedded",
+           "vehicle_emulator.world.emulated_world", "vehicle_emulator.devices.emulated"]
+
+
+def run_task(task) -> dict:
+    """Fly one task (a :class:`groundstation.sweep.grid.Task` or its ``__dict__``); returns a plain dict:
+    ``run``, ``point``, ``seed``, ``labels``, ``settings``, ``verdict`` (clean | degraded | abandoned | error),
+    ``error`` (one line or None), ``metrics`` (metrics.json as a dict; its ``figures`` entry holds the
+    figure set's), ``out`` (the kept folder or None), ``output`` (what the run printed)."""
+    from ..errors import UserError
+    from ..mission import mission_from_doc
+    from ..runs.driver import RunOptions, run_one
+
+    t = task if isinstance(task, dict) else dict(task.__dict__)
+    res = {k: t[k] for k in ("run", "point", "seed", "labels", "settings")}
+    res.update(verdict="error", error=None, metrics={}, out=t.get("out"), output="", pid=os.getpid())
+    tmp = None
+    buf = io.StringIO()
+    wall0 = time.perf_counter()
+    try:
+        mission = mission_from_doc(t["doc"], t["path"])
+        if t.get("out"):
+            out = Path(t["out"])
+        else:
+            tmp = tempfile.mkdtemp(prefix="hover-sweep-")
+            out = Path(tmp) / "run"
+        opts = RunOptions(out=str(out), plots=bool(t.get("plots")), quiet=True,
+                          row_figures=figure_function(t.get("figures")))
+        with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(buf):
+            outcome = run_one(mission, out, opts)
+        res.update(verdict=outcome.verdict, metrics=outcome.metrics)
+    except (UserError, OSError, ValueError, RuntimeError) as exc:
+        res["error"] = " ".join(f"{type(exc).__name__}: {exc}".split())
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+    res["output"] = buf.getvalue()
+    res["task_wall_s"] = time.perf_counter() - wall0
+    return res
+
+
+def figure_function(name: str | None):
+    if not name:
+        return None
+    from .figures import figure_set
+
+    return figure_set(name)
+
+
+def _context():
+    import multiprocessing as mp
+
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(PRELOAD)
+    return ctx
+
+
+def run_tasks(tasks, *, workers: int = 1, on_done=None, cluster: str | None = None,
+              connect_timeout_s: float = 10.0) -> list[dict]:
+    """Run every task; ``on_done(result)`` after each (in completion order).  ``workers`` <= 1 runs them here,
+    one after the other; more runs them in that many worker processes; ``cluster`` (an address) on a Dask
+    distributed scheduler instead.  Returns the results in task order."""
+    tasks = list(tasks)
+    done: dict[int, dict] = {}
+
+    def finish(r):
+        done[r["run"]] = r
+        if on_done is not None:
+            on_done(r)
+
+    if cluster:
+        from .cluster import run_on_cluster
+
+        run_on_cluster(tasks, cluster, finish, connect_timeout_s=connect_timeout_s)
+    elif workers <= 1 or len(tasks) <= 1:
+        for t in tasks:
+            finish(run_task(t))
+    else:
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        ex = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=_context())
+        try:
+            futures = [ex.submit(run_task, t.__dict__ if not isinstance(t, dict) else t) for t in tasks]
+            for f in as_completed(futures):
+                finish(f.result())
+        except BaseException:
+            ex.shutdown(wait=False, cancel_futures=True)
+            raise
+        ex.shutdown(wait=True)
+    return [done[t["run"] if isinstance(t, dict) else t.run] for t in tasks]
+
+
+def physical(metrics: dict) -> dict:
+    """``metrics`` without the :data:`TIMING_KEYS` (what must be identical between two runs of a task)."""
+    return {k: v for k, v in metrics.items() if k not in TIMING_KEYS}

@@ -1,0 +1,254 @@
+"""Study figures: what a study computes from a run's trace rows beyond ``metrics.json`` (a sweep's
+``figures = "NAME"``; kept in the run's ``metrics.json`` under ``figures`` and in ``sweep.csv`` as
+``figures.*``).  The study scripts (``benchmarks/delay_compensation.py``, ``benchmarks/allocation_direction.py``)
+run their grids through the sweep engine and build their tables from these same figures.
+
+All figures are on the *true* state (HOVER_SIM_TRUTH) at the controller steps; rows whose true ``vx`` is NaN
+(before the first truth sample) are left out.
+
+* ``delay_compensation`` (docs/delay_compensation.md): the energy of eq. 2.14 against its start — the time from
+  which it stays below 10 / 5 / 2 % (s), the share left at 15 s — the tail (last :data:`TAIL_S` s) mean and peak
+  energy (J) and its full-thrust reversals per second, and all thrust-direction reversals per second.  The
+  study's verdict (:func:`verdict`) also needs the noise floor, a figure of other runs of the grid
+  (:func:`reference_floor_J`).
+* ``allocation_direction`` (docs/control.md, "Allocation: thrust direction"): reversals and ESC brake time per
+  second, and the mission's headline figure (energy, velocity or turn-rate error, heading error, waypoints).
+"""
+from __future__ import annotations
+
+import math
+
+# -- delay compensation (issue 5) ---------------------------------------------------------------------------------
+CONVERGE_FRACTION = 0.02
+CONVERGE_WITHIN_S = 15.0
+TAIL_S = 10.0                 # the verdict's tail: the last 10 s of the run
+RPM_MAX = 12000.0             # [actuators].thrust_rpm_max of the vehicle file (section 4.2.1)
+FULL_THRUST_FRACTION = 0.5    # a reversal between runs that each reach half of RPM_MAX (~0.5 N) is a full one
+REVERSALS_PER_S_MAX = 0.2     # more full-thrust reversals per second in the tail: a sustained oscillation
+FLOOR_FACTOR = 2.0            # the floor: twice the reference loop's tail peak (see reference_floor_J)
+# -- allocation direction ----------------------------------------------------------------------------------------
+ESC_BRAKE_S = 0.150           # §4.2.1, the ESC block of §6.1.1
+INS_ALLOWANCE_DEG = 2.0       # as tests/acceptance/test_real_fidelity.py
+WAYPOINT_REACH_M = 0.2
+
+
+def finite_rows(rows) -> list:
+    return [r for r in rows if math.isfinite(r["vx"])]
+
+
+def true_energy(rows, vehicle: dict) -> list[float]:
+    """Eq. 2.14 of the true state of each row (J), with the vehicle file's m and J."""
+    from ..control.state import State, VehicleParams, energy
+
+    p = VehicleParams.from_vehicle(vehicle)
+    return [energy(State(vx=r["vx"], vy=r["vy"], omega=r["omega"]), p) for r in rows]
+
+
+def time_staying_below(t, frac, level: float):
+    """The time from which ``frac`` stays below ``level`` to the end of the run (None if it ends above)."""
+    t_in = None
+    for ti, f in zip(reversed(t), reversed(frac)):
+        if f >= level:
+            break
+        t_in = ti
+    return t_in
+
+
+def direction_reversals(rpm) -> tuple[int, int]:
+    """(reversals, reverse→forward reversals) of a commanded RPM sequence, zeros skipped (each reverse→forward
+    reversal costs the ESC's 150 ms brake)."""
+    nz = [r for r in rpm if r != 0.0]
+    rev = sum(1 for a, b in zip(nz, nz[1:]) if (a > 0) != (b > 0))
+    r2f = sum(1 for a, b in zip(nz, nz[1:]) if a < 0 < b)
+    return rev, r2f
+
+
+def full_thrust_reversals(rpm) -> int:
+    """Thrust reversals between full-thrust runs in a commanded RPM sequence: the sign changes of the nonzero
+    RPMs where the run before and the run after each reach ``FULL_THRUST_FRACTION``·``RPM_MAX`` (a delay limit
+    cycle of saturated law 2.16 swings the fan from full forward to full reverse; the loop at rest dithers
+    around the dead zone at a few thousand RPM and is not counted)."""
+    runs = []                    # (sign, peak |rpm|) of each run of one sign, zeros skipped
+    for r in rpm:
+        if r == 0.0:
+            continue
+        s = 1 if r > 0 else -1
+        if runs and runs[-1][0] == s:
+            runs[-1][1] = max(runs[-1][1], abs(r))
+        else:
+            runs.append([s, abs(r)])
+    full = FULL_THRUST_FRACTION * RPM_MAX
+    return sum(1 for a, b in zip(runs, runs[1:]) if a[1] >= full and b[1] >= full)
+
+
+def tail_figures(t, energy, rpm) -> dict:
+    """Figures of the last ``TAIL_S`` seconds: energy mean/max (J), full-thrust reversals per second."""
+    t_end = t[-1]
+    sel = [i for i, ti in enumerate(t) if ti >= t_end - TAIL_S] or [len(t) - 1]
+    et = [energy[i] for i in sel]
+    span = max(t[sel[-1]] - t[sel[0]], 1e-9)
+    return {"tail_mean_J": sum(et) / len(et), "tail_max_J": max(et),
+            "tail_full_reversals_per_s": full_thrust_reversals([rpm[i] for i in sel]) / span}
+
+
+def energy_figures(t, energy, rpm) -> dict:
+    """The start-relative and tail figures of one run (before any floor is known): ``initial_J``, the times from
+    which the energy stays below 10 / 5 / 2 % of its start, the share left at 15 s (%), and the tail's."""
+    e0 = energy[0]
+    out = {"initial_J": e0}
+    if e0 > 0:
+        frac = [e / e0 for e in energy]
+        i15 = min(range(len(t)), key=lambda i: abs(t[i] - CONVERGE_WITHIN_S))
+        out.update(t_below_2pct_s=time_staying_below(t, frac, CONVERGE_FRACTION),
+                   energy_15s_pct=100 * frac[i15],
+                   t_below_10pct_s=time_staying_below(t, frac, 0.10),
+                   t_below_5pct_s=time_staying_below(t, frac, 0.05))
+    else:
+        out.update(t_below_2pct_s=None, energy_15s_pct=None, t_below_10pct_s=None, t_below_5pct_s=None)
+    out.update(tail_figures(t, energy, rpm))
+    return out
+
+
+def reference_floor_J(reference_runs) -> float:
+    """The noise floor (J): ``FLOOR_FACTOR`` times the largest tail peak (``tail_max_J``) of the reference runs
+    — law 2.16 at Table 6.1's gains, compensation off, from rest, one run per reference seed.  From rest that
+    loop only ever sees the INS's errors (velocity and Ω noise, the initial alignment) and the dead zone, so its
+    tail energy is what the estimator's noise leaves when the loop is doing nothing wrong."""
+    return FLOOR_FACTOR * max(r["tail_max_J"] for r in reference_runs)
+
+
+def verdict(fig: dict, floor_J: float) -> dict:
+    """The study's verdict from one run's :func:`energy_figures` and the noise floor ``floor_J``:
+
+    * ``diverges``: the tail's mean energy is above the start's;
+    * ``stable``: all three of (i) the issue's criterion — the energy falls below 2 % of its start within 15 s
+      and stays below (``t_below_2pct_s`` is the time from which it stays there to the end of the run), (ii)
+      the tail's mean energy is at the noise floor (≤ ``floor_J``), and (iii) the tail has no sustained
+      full-thrust reversal oscillation (≤ ``REVERSALS_PER_S_MAX`` per second);
+    * ``limit cycle``: anything else — the loop has lost asymptotic stability (or, never reaching the floor, has
+      not shown it), whatever its start.
+    (ii) and (iii) do not depend on the start energy: a limit cycle of 0.02 J is one whether the start was
+    0.3 J or 2.6 J.  From a start at or below the floor (rest) there is nothing to fall from: the start-relative
+    figures are None and (ii), (iii) decide."""
+    e0 = fig["initial_J"]
+    floor_ok = fig["tail_mean_J"] <= floor_J
+    rev_ok = fig["tail_full_reversals_per_s"] <= REVERSALS_PER_S_MAX
+    out = {"floor_J": floor_J, "initial_J": e0, "at_floor": floor_ok, "no_reversal_cycle": rev_ok}
+    if e0 > floor_J:
+        t2 = fig["t_below_2pct_s"]
+        issue_ok = t2 is not None and t2 <= CONVERGE_WITHIN_S
+        out.update({k: fig[k] for k in ("t_below_2pct_s", "energy_15s_pct", "t_below_10pct_s", "t_below_5pct_s")})
+    else:
+        issue_ok = True
+        out.update(t_below_2pct_s=None, energy_15s_pct=None, t_below_10pct_s=None, t_below_5pct_s=None)
+    if e0 > floor_J and fig["tail_mean_J"] > e0:
+        v = "diverges"
+    elif issue_ok and floor_ok and rev_ok:
+        v = "stable"
+    else:
+        v = "limit cycle"
+    out.update(verdict=v, issue_2pct_15s=issue_ok)
+    out.update({k: fig[k] for k in ("tail_mean_J", "tail_max_J", "tail_full_reversals_per_s")})
+    out["tail_mean_pct"] = 100 * fig["tail_mean_J"] / e0 if e0 > floor_J else None
+    out["tail_max_pct"] = 100 * fig["tail_max_J"] / e0 if e0 > floor_J else None
+    return out
+
+
+def delay_compensation(mission, rows) -> dict:
+    """The ``delay_compensation`` figure set of one run (see the module doc)."""
+    rows = finite_rows(rows)
+    t = [r["t"] for r in rows]
+    rpm = [r["thrust_rpm"] for r in rows]
+    out = energy_figures(t, true_energy(rows, mission.vehicle), rpm)
+    out["flips_per_s"] = direction_reversals(rpm)[0] / float(mission.duration)
+    return out
+
+
+# -- allocation direction ----------------------------------------------------------------------------------------
+def heading_band_deg(mission) -> float:
+    """The acceptance band of a heading mission's final error: tolerance + the INS allowance (bang-bang and
+    smooth); for the proportional law max(tolerance, the ideal twin's steady error) + the allowance."""
+    p = mission.phases[-1].params
+    if p.get("variant") == "proportional":
+        from ..runs.driver import simulate_ideal_rows
+
+        ideal = simulate_ideal_rows(mission)
+        err = abs(sum(math.degrees(math.remainder(r["theta"] - p["heading"], 2 * math.pi)) for r in ideal[-25:]) / 25)
+        return max(p["tolerance_deg"], err) + INS_ALLOWANCE_DEG
+    return p.get("tolerance_deg", 1.0) + INS_ALLOWANCE_DEG
+
+
+def allocation_direction(mission, rows) -> dict:
+    """The ``allocation_direction`` figure set of one run (see the module doc)."""
+    from ..control.state import VehicleParams
+
+    vp = VehicleParams.from_vehicle(mission.vehicle)
+    rows = finite_rows(rows)
+    dur = float(mission.duration)
+    rev, r2f = direction_reversals([r["thrust_rpm"] for r in rows])
+    out = {"flips_per_s": rev / dur, "brake_s_per_s": r2f * ESC_BRAKE_S / dur}
+    n = len(rows)
+    tail = rows[int(0.7 * n):]
+
+    def mean(key, rs=tail):
+        return sum(r[key] for r in rs) / len(rs)
+
+    laws = {ph.law for ph in mission.phases}
+    last = mission.phases[-1]
+    if "goto" in laws:
+        goto = mission.phases[0]
+        wps = goto.params["waypoints"]
+        t_end = float(goto.until) if not isinstance(goto.until, str) else dur
+        k = 0
+        for r in rows:
+            if r["t"] >= t_end or k >= len(wps):
+                break
+            if math.hypot(r["x"] - wps[k][0], r["y"] - wps[k][1]) < WAYPOINT_REACH_M:
+                k += 1
+        out["waypoints_reached"] = k
+        out["waypoints"] = len(wps)
+        out["final_dist_m"] = math.hypot(rows[-1]["x"] - wps[-1][0], rows[-1]["y"] - wps[-1][1])
+    elif last.law == "heading":
+        target = last.params["heading"]
+        err = sum(math.degrees(math.remainder(r["theta"] - target, 2 * math.pi)) for r in rows[-25:]) / 25
+        band = heading_band_deg(mission)
+        tail_err = [math.degrees(math.remainder(r["theta"] - target, 2 * math.pi)) for r in tail]
+        rms = math.sqrt(sum(e * e for e in tail_err) / len(tail_err))
+        out.update(final_error_deg=err, band_deg=band, within=abs(err) <= band, rms_tail_deg=rms)
+    elif last.law == "zero_velocity":
+        e = true_energy(rows, mission.vehicle)
+        out.update(energy_end_pct=100 * sum(e[-25:]) / 25 / e[0],
+                   t_below_2pct_s=time_staying_below([r["t"] for r in rows], [x / e[0] for x in e], 0.02))
+    elif last.law == "constant_px":
+        ref = last.params["px"] / vp.m
+        out.update(vx_mean=mean("vx"), vx_ref=ref, vx_err_pct=100 * (mean("vx") - ref) / abs(ref),
+                   vy_mean=mean("vy"), omega_mean=mean("omega"))
+    elif last.law == "constant_pi":
+        ref = last.params["pi"] / vp.J
+        out.update(omega_mean=mean("omega"), omega_ref=ref, omega_err_pct=100 * (mean("omega") - ref) / abs(ref),
+                   vx_abs=abs(mean("vx")), vy_abs=abs(mean("vy")))
+    return out
+
+
+# name -> (function, main figures for sweep.md: (key, how the worst is taken: "max" | "min" | "abs"))
+FIGURE_SETS = {
+    "delay_compensation": (delay_compensation, (("t_below_10pct_s", "max"), ("t_below_2pct_s", "max"),
+                                                ("tail_mean_J", "max"), ("tail_full_reversals_per_s", "max"),
+                                                ("flips_per_s", "max"))),
+    "allocation_direction": (allocation_direction, (("flips_per_s", "max"), ("brake_s_per_s", "max"),
+                                                    ("energy_end_pct", "max"), ("t_below_2pct_s", "max"),
+                                                    ("vx_err_pct", "abs"), ("omega_err_pct", "abs"),
+                                                    ("final_error_deg", "abs"), ("rms_tail_deg", "max"),
+                                                    ("waypoints_reached", "min"), ("final_dist_m", "max"))),
+}
+
+
+def figure_set(name: str):
+    """The function of figure set ``name`` (KeyError names the known ones)."""
+    if name not in FIGURE_SETS:
+        raise KeyError(f"unknown figure set {name!r} (known: {', '.join(FIGURE_SETS)})")
+    return FIGURE_SETS[name][0]
+
+
+def main_figures(name: str | None) -> tuple:
+    return FIGURE_SETS[name][1] if name else ()
