@@ -33,21 +33,29 @@ direction reversals per second over the run (each reverse→forward costs the ES
     python benchmarks/delay_compensation.py            # 3 starts, k1 = 1 .. 32 (+ 4/8), seeds 1-3: ~5 min
     python benchmarks/delay_compensation.py --quick    # seed 1, k1 = 1, 4, 8, 32 (+ 4/8): ~1 min
     python benchmarks/delay_compensation.py --start disturbance --gains 4,5,8 --seeds 1,2 --json
+
+The runs go through the sweep engine (``groundstation/sweep``, the runs of ``hover-gs sweep``); the default grid
+is ``missions/sweeps/delay_compensation.toml`` (``hover-gs sweep delay_compensation`` writes the same figures
+per run into sweep.csv; this script adds the floor and the verdict).
 """
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
-import math
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
+
+from groundstation.sweep.figures import (  # noqa: E402  (the study's figures live with the sweep engine)
+    CONVERGE_FRACTION, CONVERGE_WITHIN_S, FLOOR_FACTOR, FULL_THRUST_FRACTION, REVERSALS_PER_S_MAX, RPM_MAX,
+    TAIL_S, energy_figures, full_thrust_reversals, reference_floor_J, tail_figures, time_staying_below, verdict)
+
+__all__ = ["CONVERGE_FRACTION", "FULL_THRUST_FRACTION", "REVERSALS_PER_S_MAX", "RPM_MAX", "full_thrust_reversals",
+           "tail_figures", "time_staying_below"]
 
 PROFILE = "f2m-f2m-22k"
 THESIS_GAINS = (1.0, 2.5)                         # Table 6.1
@@ -59,181 +67,76 @@ STARTS = {
     # at rest: the origin itself, excited only by the INS's errors (and the reference loop of the floor)
     "rest": {"x": 0.0, "y": 0.0, "theta": 0.0, "vx": 0.0, "vy": 0.0, "omega": 0.0},
 }
-CONVERGE_FRACTION = 0.02
-CONVERGE_WITHIN_S = 15.0
-TAIL_S = 10.0                 # the verdict's tail: the last 10 s of the run
 DURATION_S = 40.0             # long enough that the tail starts 15 s after the issue's 15 s
-RPM_MAX = 12000.0             # [actuators].thrust_rpm_max of the vehicle file (section 4.2.1)
-FULL_THRUST_FRACTION = 0.5    # a reversal between runs that each reach half of RPM_MAX (~0.5 N) is a full one
-REVERSALS_PER_S_MAX = 0.2     # more full-thrust reversals per second in the tail: a sustained oscillation
-FLOOR_FACTOR = 2.0            # the floor: twice the reference loop's tail peak (see reference_floor_J)
 REFERENCE = ("rest", THESIS_GAINS[0], THESIS_GAINS[1], False)   # start, k1, k2, compensation
 REFERENCE_SEEDS = (1, 2, 3)   # the floor is always measured on these, whatever seeds a study flies
+SWEEP_SPEC = "delay_compensation"   # missions/sweeps/delay_compensation.toml: this study's grid as a sweep
 
 
-def study_mission(k1: float, k2: float, start: str, seed: int, duration: float):
-    """The shipped zero-velocity mission with these gains, start, seed and the slow link."""
-    from groundstation.mission import find_mission, load_mission
-
-    m = load_mission(find_mission("zero_velocity"))
-    ph = m.phases[0]
-    params = dict(ph.params, k1=float(k1), k2=float(k2))
-    return dataclasses.replace(m, phases=[dataclasses.replace(ph, params=params)], seed=int(seed),
-                               duration=float(duration), link_profile=PROFILE, initial=dict(STARTS[start]),
-                               fidelity="real")
-
-
-def time_staying_below(t, frac, level: float):
-    """The time from which ``frac`` stays below ``level`` to the end of the run (None if it ends above)."""
-    t_in = None
-    for ti, f in zip(reversed(t), reversed(frac)):
-        if f >= level:
-            break
-        t_in = ti
-    return t_in
-
-
-def full_thrust_reversals(rpm) -> int:
-    """Thrust reversals between full-thrust runs in a commanded RPM sequence: the sign changes of the nonzero
-    RPMs where the run before and the run after each reach ``FULL_THRUST_FRACTION``·``RPM_MAX`` (a delay limit
-    cycle of saturated law 2.16 swings the fan from full forward to full reverse; the loop at rest dithers
-    around the dead zone at a few thousand RPM and is not counted)."""
-    runs = []                    # (sign, peak |rpm|) of each run of one sign, zeros skipped
-    for r in rpm:
-        if r == 0.0:
-            continue
-        s = 1 if r > 0 else -1
-        if runs and runs[-1][0] == s:
-            runs[-1][1] = max(runs[-1][1], abs(r))
-        else:
-            runs.append([s, abs(r)])
-    full = FULL_THRUST_FRACTION * RPM_MAX
-    return sum(1 for a, b in zip(runs, runs[1:]) if a[1] >= full and b[1] >= full)
-
-
-def tail_figures(t, energy, rpm) -> dict:
-    """Figures of the last ``TAIL_S`` seconds: energy mean/max (J), full-thrust reversals per second."""
-    t_end = t[-1]
-    sel = [i for i, ti in enumerate(t) if ti >= t_end - TAIL_S] or [len(t) - 1]
-    et = [energy[i] for i in sel]
-    span = max(t[sel[-1]] - t[sel[0]], 1e-9)
-    return {"tail_mean_J": sum(et) / len(et), "tail_max_J": max(et),
-            "tail_full_reversals_per_s": full_thrust_reversals([rpm[i] for i in sel]) / span}
-
-
-def reference_floor_J(reference_runs) -> float:
-    """The noise floor (J): ``FLOOR_FACTOR`` times the largest tail peak of the reference runs — law 2.16 at
-    Table 6.1's gains, compensation off, from rest, one run per seed of the study.  From rest that loop only
-    ever sees the INS's errors (velocity and Ω noise, the initial alignment) and the dead zone, so its tail
-    energy is what the estimator's noise leaves when the loop is doing nothing wrong."""
-    return FLOOR_FACTOR * max(r["tail_max_J"] for r in reference_runs)
+def study_settings(start: str, k1: float, k2: float, dc: bool, duration: float) -> dict:
+    """The sweep settings of one job: the shipped zero-velocity mission with these gains, start, compensation,
+    duration and the slow link (``PROFILE``), at real fidelity."""
+    out = {f"initial.{k}": float(v) for k, v in STARTS[start].items()}
+    out.update(k1=float(k1), k2=float(k2), delay_compensation=bool(dc), duration=float(duration),
+               link_profile=PROFILE, fidelity="real")
+    return out
 
 
 def judge(t, energy, rpm, floor_J: float) -> dict:
-    """Verdict and figures from the true energy (eq. 2.14) and the commanded RPM per controller step.
+    """Verdict and figures from the true energy (eq. 2.14) and the commanded RPM per controller step
+    (:func:`groundstation.sweep.figures.verdict` of :func:`~groundstation.sweep.figures.energy_figures`)."""
+    return verdict(energy_figures(t, energy, rpm), floor_J)
 
-    * ``diverges``: the tail's mean energy is above the start's;
-    * ``stable``: all three of (i) the issue's criterion — the energy falls below 2 % of its start within 15 s
-      and stays below (``t_below_2pct_s`` is the time from which it stays there to the end of the run), (ii)
-      the tail's mean energy is at the noise floor (≤ ``floor_J``), and (iii) the tail has no sustained
-      full-thrust reversal oscillation (≤ ``REVERSALS_PER_S_MAX`` per second);
-    * ``limit cycle``: anything else — the loop has lost asymptotic stability (or, never reaching the floor, has
-      not shown it), whatever its start.
-    (ii) and (iii) do not depend on the start energy: a limit cycle of 0.02 J is one whether the start was
-    0.3 J or 2.6 J."""
-    e0 = energy[0]
-    tail = tail_figures(t, energy, rpm)
-    floor_ok = tail["tail_mean_J"] <= floor_J
-    rev_ok = tail["tail_full_reversals_per_s"] <= REVERSALS_PER_S_MAX
-    out = {"floor_J": floor_J, "initial_J": e0, "at_floor": floor_ok, "no_reversal_cycle": rev_ok}
-    if e0 > floor_J:
-        frac = [e / e0 for e in energy]
-        t2 = time_staying_below(t, frac, CONVERGE_FRACTION)
-        i15 = min(range(len(t)), key=lambda i: abs(t[i] - CONVERGE_WITHIN_S))
-        issue_ok = t2 is not None and t2 <= CONVERGE_WITHIN_S
-        out.update(t_below_2pct_s=t2, energy_15s_pct=100 * frac[i15],
-                   t_below_10pct_s=time_staying_below(t, frac, 0.10),
-                   t_below_5pct_s=time_staying_below(t, frac, 0.05))
-    else:
-        # from rest (a start at or below the floor) there is nothing to fall from: (ii) and (iii) decide
-        issue_ok = True
-        out.update(t_below_2pct_s=None, energy_15s_pct=None, t_below_10pct_s=None, t_below_5pct_s=None)
-    if e0 > floor_J and tail["tail_mean_J"] > e0:
-        verdict = "diverges"
-    elif issue_ok and floor_ok and rev_ok:
-        verdict = "stable"
-    else:
-        verdict = "limit cycle"
-    out.update(verdict=verdict, issue_2pct_15s=issue_ok)
-    out.update(tail)
-    out["tail_mean_pct"] = 100 * tail["tail_mean_J"] / e0 if e0 > floor_J else None
-    out["tail_max_pct"] = 100 * tail["tail_max_J"] / e0 if e0 > floor_J else None
+
+def fly_jobs(jobs, workers: int = 1) -> dict:
+    """Fly the jobs (start, k1, k2, seed, compensation, duration) through the sweep engine (the run of
+    ``hover-gs sweep``, in ``workers`` processes); job -> its ``delay_compensation`` figures and wall s."""
+    from groundstation.mission import find_mission, read_mission_doc
+    from groundstation.sweep.engine import run_tasks
+    from groundstation.sweep.grid import point_tasks
+
+    jobs = list(dict.fromkeys(jobs))
+    path = find_mission("zero_velocity")
+    entries = [(study_settings(s, k1, k2, dc, dur), seed, {"start": s}) for s, k1, k2, seed, dc, dur in jobs]
+    results = run_tasks(point_tasks(path, read_mission_doc(path), entries, figures="delay_compensation"),
+                        workers=workers)
+    out = {}
+    for job, r in zip(jobs, results):
+        if r["error"]:
+            raise RuntimeError(f"{job}: {r['error']}")
+        out[job] = dict(r["metrics"]["figures"], wall_s=r["task_wall_s"])
     return out
 
 
-def fly_series(job):
-    """One lockstep run: (start, k1, k2, seed, compensation, duration) -> (t, true energy eq. 2.14, commanded
-    RPM, wall s), per controller step."""
+def _figures(job, fig: dict, floor_J: float) -> dict:
     start, k1, k2, seed, dc, duration = job
-    from groundstation.control.state import State, VehicleParams, energy
-    from groundstation.runs.lockstep import run_lockstep
-
-    m = study_mission(k1, k2, start, seed, duration)
-    p = VehicleParams.from_vehicle(m.vehicle)
-    wall = time.perf_counter()
-    r = run_lockstep(m, delay_compensation=dc, link_profile=m.link_profile)
-    wall = time.perf_counter() - wall
-    t, e, rpm = [], [], []
-    for row in r.rows:
-        if math.isnan(row["vx"]):
-            continue
-        t.append(row["t"])
-        e.append(energy(State(vx=row["vx"], vy=row["vy"], omega=row["omega"]), p))
-        rpm.append(row["thrust_rpm"])
-    return t, e, rpm, wall
-
-
-def _figures(job, series, floor_J: float) -> dict:
-    start, k1, k2, seed, dc, duration = job
-    t, e, rpm, wall = series
-    nz = [r for r in rpm if r != 0.0]
-    flips = sum(1 for a, b in zip(nz, nz[1:]) if (a > 0) != (b > 0))
-    out = judge(t, e, rpm, floor_J)
-    out.update(start=start, k1=k1, k2=k2, seed=seed, compensation=dc, flips_per_s=flips / duration, wall_s=wall)
+    out = verdict(fig, floor_J)
+    out.update(start=start, k1=k1, k2=k2, seed=seed, compensation=dc, flips_per_s=fig["flips_per_s"],
+               wall_s=fig["wall_s"])
     return out
+
+
+def _reference_jobs(duration: float):
+    return [(REFERENCE[0], REFERENCE[1], REFERENCE[2], sd, REFERENCE[3], duration) for sd in REFERENCE_SEEDS]
 
 
 def measure_floor(duration: float = DURATION_S) -> float:
     """The noise floor (J) from the reference runs (:data:`REFERENCE` on :data:`REFERENCE_SEEDS`):
     :func:`reference_floor_J`."""
-    refs = [tail_figures(*fly_series((REFERENCE[0], REFERENCE[1], REFERENCE[2], sd, REFERENCE[3], duration))[:3])
-            for sd in REFERENCE_SEEDS]
-    return reference_floor_J(refs)
+    return reference_floor_J(list(fly_jobs(_reference_jobs(duration)).values()))
 
 
 def fly(job, floor_J: float) -> dict:
     """One run, (start, k1, k2, seed, compensation, duration), judged against the noise floor ``floor_J``."""
-    return _figures(job, fly_series(job), floor_J)
-
-
-def _fly_unjudged(job):
-    t, e, rpm, wall = fly_series(job)
-    return job, (t, e, rpm, wall)
+    return _figures(job, fly_jobs([job])[job], floor_J)
 
 
 def run_study(jobs, processes: int):
-    """Fly every job (plus the reference runs), then judge all of them against one floor."""
-    ref_jobs = [(REFERENCE[0], REFERENCE[1], REFERENCE[2], sd, REFERENCE[3], jobs[0][5]) for sd in REFERENCE_SEEDS]
-    todo = list(dict.fromkeys(list(jobs) + ref_jobs))
-    if processes > 1:
-        with ProcessPoolExecutor(processes) as ex:
-            series = dict(ex.map(_fly_unjudged, todo))
-    else:
-        series = dict(_fly_unjudged(j) for j in todo)
-    refs = [tail_figures(*series[j][:3]) for j in ref_jobs]
-    floor_J = reference_floor_J(refs)
-    results = [_figures(j, series[j], floor_J) for j in jobs]
-    return results, floor_J
+    """Fly every job (plus the reference runs) in one sweep, then judge all of them against one floor."""
+    ref_jobs = _reference_jobs(jobs[0][5])
+    figs = fly_jobs(list(jobs) + ref_jobs, processes)
+    floor_J = reference_floor_J([figs[j] for j in ref_jobs])
+    return [_figures(j, figs[j], floor_J) for j in jobs], floor_J
 
 
 def largest_stable(results, start: str, dc: bool, seeds, ratio: float):
@@ -263,7 +166,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default="1,2,3")
     ap.add_argument("--duration", type=float, default=DURATION_S)
     ap.add_argument("--quick", action="store_true", help="seed 1, k1 = 1, 4, 8, 32 (and 4/8)")
-    ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1))
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes")
     ap.add_argument("--json", action="store_true", help="one JSON object with every run")
     a = ap.parse_args(argv)
     if a.quick:

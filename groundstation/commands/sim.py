@@ -27,6 +27,8 @@ def register(sub) -> None:
                    help="forward the stream and the GS estimates to a udp/tcp URL (MAVProxy's --out)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--quiet", action="store_true", help="no progress bar or console")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="fly several lockstep missions (--all) in N worker processes (default: one per core)")
     p.add_argument("--gamepad", metavar="DEVICE",
                    help="a gamepad (evdev, e.g. /dev/input/event3) as the pilot's stick for the manual law (realtime)")
     p.add_argument("--signing-key", metavar="FILE",
@@ -53,6 +55,10 @@ def run(args) -> int:
         paths = [find_mission("default")]
     # Load (and so validate) every mission before flying any: a bad file writes nothing.
     missions = [load_mission(p) for p in paths]
+    if args.workers is not None and args.workers < 1:
+        from ..errors import UserError
+
+        raise UserError(f"--workers: must be >= 1, got {args.workers}")
     if args.alloc_direction:
         missions = [with_control(m, allocation_direction=args.alloc_direction) for m in missions]
     opts = RunOptions(
@@ -69,6 +75,7 @@ def run(args) -> int:
         report=args.all,
         signing_key_file=args.signing_key,
         gamepad=args.gamepad,
+        workers=args.workers,
     )
     from ..runs.driver import exit_code
 

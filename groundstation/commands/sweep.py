@@ -24,6 +24,8 @@ def register(sub) -> None:
     p.add_argument("--cluster", metavar="ADDRESS",
                    help="run on a Dask distributed scheduler, e.g. tcp://10.0.0.5:8786 (pip install "
                    "'hovercraft-gs[cluster]')")
+    p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
+                   help="--cluster: give up reaching the scheduler after S seconds (default 10)")
     p.add_argument("--out", metavar="DIR", help="output folder (default runs/<date-time>-sweep-<name>)")
     p.add_argument("--keep-runs", action="store_true", help="keep each run's folder (trace, tlog, metrics) "
                    "under DIR/runs/")
@@ -48,6 +50,9 @@ def run(args) -> int:
         raise UserError(f"--workers: must be >= 1, got {args.workers}")
     if args.workers is not None and args.cluster:
         raise UserError("--workers: not with --cluster (the cluster's workers run the grid)")
+    from . import finite_seconds
+
+    finite_seconds(args.connect_timeout, "--connect-timeout")
     if spec is not None:
         sweep = load_spec(spec, extra_sets=args.sets, seeds=args.seeds)
     elif args.mission:
@@ -58,7 +63,7 @@ def run(args) -> int:
         sweep.metrics = list(args.metric_keys)
     quiet = args.quiet or not sys.stderr.isatty()
     res = run_sweep(sweep, out=args.out, workers=args.workers, cluster=args.cluster, keep_runs=args.keep_runs,
-                    quiet=quiet, plots=not args.no_plots)
+                    quiet=quiet, plots=not args.no_plots, connect_timeout_s=args.connect_timeout)
     if not args.quiet:
         n = len(res["results"])
         where = f"cluster {args.cluster}" if args.cluster else f"{res['workers']} worker(s)"

@@ -37,6 +37,7 @@ class RunOptions:
     signing_key_file: str | None = None  # --signing-key FILE: sign everything, require signed frames
     # hover-gs sweep: (mission, trace rows) -> dict of study figures, kept in metrics.json under "figures"
     row_figures: object = None
+    workers: int | None = None   # sim: lockstep missions in this many worker processes (None: one per core)
 
 
 @dataclass
@@ -124,11 +125,17 @@ def run_missions(missions, opts: RunOptions) -> list[Outcome]:
     check_urls(opts)
     outcomes = []
     report_dir = None
-    for m in missions:
-        mission = apply_overrides(m, opts)
-        out = output_dir(opts, mission, len(missions))
+    todo = [(mission, output_dir(opts, mission, len(missions))) for mission in (apply_overrides(m, opts)
+                                                                               for m in missions)]
+    from ..sweep.engine import pool_workers, run_missions_in_pool
+
+    workers = pool_workers(opts, len(todo))
+    if workers > 1:   # lockstep runs in the sweep engine's worker processes (issue 16), reported in order
+        outcomes = run_missions_in_pool(todo, opts, workers)
+    for mission, out in (todo if workers <= 1 else ()):
         outcomes.append(run_one(mission, out, opts))
-        report_dir = out.parent if len(missions) > 1 else out
+    if todo:
+        report_dir = todo[-1][1].parent if len(missions) > 1 else todo[-1][1]
     if opts.report:
         from ..report import write_report
 

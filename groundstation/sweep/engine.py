@@ -43,13 +43,13 @@ def run_task(task) -> dict:
     from ..runs.driver import RunOptions, run_one
 
     t = task if isinstance(task, dict) else dict(task.__dict__)
-    res = {k: t[k] for k in ("run", "point", "seed", "labels", "settings")}
-    res.update(verdict="error", error=None, metrics={}, out=t.get("out"), output="", pid=os.getpid())
+    res = {k: t.get(k) for k in ("run", "point", "seed", "labels", "settings")}
+    res.update(verdict="error", error=None, metrics={}, out=t.get("out"), output="", errput="", pid=os.getpid())
     tmp = None
-    buf = io.StringIO()
+    buf, ebuf = io.StringIO(), io.StringIO()
     wall0 = time.perf_counter()
     try:
-        mission = mission_from_doc(t["doc"], t["path"])
+        mission = t["mission"] if t.get("mission") is not None else mission_from_doc(t["doc"], t["path"])
         if t.get("out"):
             out = Path(t["out"])
         else:
@@ -57,15 +57,19 @@ def run_task(task) -> dict:
             out = Path(tmp) / "run"
         opts = RunOptions(out=str(out), plots=bool(t.get("plots")), quiet=True,
                           row_figures=figure_function(t.get("figures")))
-        with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(buf):
+        if t.get("options") is not None:       # sim: the command's own options (plots, ...)
+            opts = t["options"]
+        with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(ebuf):
             outcome = run_one(mission, out, opts)
         res.update(verdict=outcome.verdict, metrics=outcome.metrics)
-    except (UserError, OSError, ValueError, RuntimeError) as exc:
-        res["error"] = " ".join(f"{type(exc).__name__}: {exc}".split())
+    except UserError as exc:
+        res.update(error=" ".join(str(exc).split()), exit_code=exc.exit_code)
+    except (OSError, ValueError, RuntimeError) as exc:
+        res.update(error=" ".join(f"{type(exc).__name__}: {exc}".split()), exit_code=1)
     finally:
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
-    res["output"] = buf.getvalue()
+    res["output"], res["errput"] = buf.getvalue(), ebuf.getvalue()
     res["task_wall_s"] = time.perf_counter() - wall0
     return res
 
@@ -124,3 +128,54 @@ def run_tasks(tasks, *, workers: int = 1, on_done=None, cluster: str | None = No
 def physical(metrics: dict) -> dict:
     """``metrics`` without the :data:`TIMING_KEYS` (what must be identical between two runs of a task)."""
     return {k: v for k, v in metrics.items() if k not in TIMING_KEYS}
+
+
+def pool_workers(opts, n_missions: int) -> int:
+    """How many worker processes ``hover-gs sim`` flies its missions in: ``--workers`` (default one per
+    core) for two or more lockstep missions; 1 (in this process, one after the other) for a realtime run, a
+    run against a link, forwarding, a gamepad or signing, which hold ports, devices or keys of this process."""
+    if n_missions < 2 or opts.realtime or opts.link_url or opts.forward or opts.gamepad or opts.signing_key_file:
+        return 1
+    n = opts.workers if opts.workers is not None else (os.cpu_count() or 1)
+    return max(1, min(int(n), n_missions))
+
+
+def run_missions_in_pool(todo, opts, workers: int) -> list:
+    """``hover-gs sim``'s missions (``todo``: (mission, output folder) pairs) in ``workers`` processes, each
+    run as :func:`groundstation.runs.driver.run_one` makes it; what each printed is printed in mission order,
+    the first failure raised as it would have been (a one-line :class:`UserError`)."""
+    import dataclasses
+    import sys
+
+    from ..errors import UserError
+    from ..runs.driver import Outcome
+    from .progress import progress_bar
+
+    run_opts = dataclasses.replace(opts, quiet=True)
+    tasks = [{"run": i, "point": i, "seed": m.seed, "labels": {}, "settings": {}, "mission": m, "out": str(out),
+              "options": run_opts} for i, (m, out) in enumerate(todo)]
+    bar = None if opts.quiet else progress_bar("sim", len(tasks))
+    shown = {"next": 0}
+    done: dict = {}
+
+    def show(r):
+        done[r["run"]] = r
+        if bar is not None:
+            bar.advance(r)
+        while shown["next"] in done:
+            d = done[shown["next"]]
+            sys.stdout.write(d["output"])
+            sys.stdout.flush()
+            sys.stderr.write(d["errput"])
+            shown["next"] += 1
+
+    try:
+        results = run_tasks(tasks, workers=workers, on_done=show)
+    finally:
+        if bar is not None:
+            bar.stop()
+    for r in results:
+        if r["error"] is not None:
+            raise UserError(r["error"], exit_code=r.get("exit_code", 1))
+    return [Outcome(m, out, r["metrics"], ok=r["verdict"] == "clean", verdict=r["verdict"])
+            for (m, out), r in zip(todo, results)]

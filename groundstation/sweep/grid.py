@@ -290,36 +290,63 @@ class Task:
     plots: bool = False
 
 
-def validated_tasks(doc: dict, path, axes: list[Axis], seeds: list[int], *, figures: str | None = None) -> tuple:
+def validated_tasks(missions: list, axes: list[Axis], seeds: list[int], *, figures: str | None = None) -> tuple:
     """Every grid point's mission validated (through :func:`groundstation.mission.mission_from_doc`, the
-    preflight of the emulated vehicle too), then the tasks point x seed.  Returns (points, tasks, missions by
-    point).  Nothing runs and nothing is written before all of them pass."""
+    preflight of the emulated vehicle too), then the tasks point x seed.  ``missions``: (path, document) pairs,
+    the grid on each in turn.  Returns (points, tasks, missions by point index).  Nothing runs and nothing is
+    written before all of them pass."""
     from ..mission import mission_from_doc
     from ..runs.driver import RunOptions, preflight_vehicle
 
-    pts = points(axes)
-    if len(pts) * len(seeds) > MAX_RUNS:
-        raise GridError(f"{len(pts)} points x {len(seeds)} seeds is more than {MAX_RUNS} runs")
-    missions, preflown = {}, set()
-    for p in pts:
-        try:
-            d = apply(doc, p.settings)
-            m = mission_from_doc(d, path)
-            key = repr((m.fidelity, sorted(m.vehicle_overrides.items()), str(m.vehicle_path)))
-            if key not in preflown:
-                preflight_vehicle(m, RunOptions())
-                preflown.add(key)
-        except UserError as exc:
-            raise GridError(f"--set {describe(p.settings)}: {exc}") from None
-        missions[p.index] = (d, m)
+    grid = points(axes)
+    if len(missions) * len(grid) * len(seeds) > MAX_RUNS:
+        raise GridError(f"{len(missions) * len(grid)} points x {len(seeds)} seeds is more than {MAX_RUNS} runs")
+    pts, docs, loaded, preflown = [], {}, {}, set()
+    for path, doc in missions:
+        name = doc.get("name") if isinstance(doc, dict) else None
+        for q in grid:
+            p = Point(len(pts), ({"mission": name, **q.labels} if len(missions) > 1 else dict(q.labels)),
+                      dict(q.settings))
+            try:
+                d = apply(doc, p.settings)
+                m = mission_from_doc(d, path)
+                key = repr((m.fidelity, sorted(m.vehicle_overrides.items()), str(m.vehicle_path)))
+                if key not in preflown:
+                    preflight_vehicle(m, RunOptions())
+                    preflown.add(key)
+            except UserError as exc:
+                raise GridError(f"--set {describe(p.settings)}: {exc}") from None
+            pts.append(p)
+            docs[p.index] = (d, str(path))
+            loaded[p.index] = m
     tasks = []
     for p in pts:
-        d, _ = missions[p.index]
+        d, path = docs[p.index]
         for s in seeds:
-            td = dict(d, seed=int(s))
-            tasks.append(Task(run=len(tasks), point=p.index, seed=int(s), doc=td, path=str(path),
+            tasks.append(Task(run=len(tasks), point=p.index, seed=int(s), doc=dict(d, seed=int(s)), path=path,
                               labels=dict(p.labels), settings=dict(p.settings), figures=figures))
-    return pts, tasks, {i: m for i, (_, m) in missions.items()}
+    return pts, tasks, loaded
+
+
+def point_tasks(path, doc: dict, entries, *, figures: str | None = None) -> list[Task]:
+    """Tasks for a list of runs rather than a grid (a study script's jobs): ``entries`` are (settings, seed,
+    labels) triples; each distinct settings validated once, as :func:`validated_tasks` does."""
+    from ..mission import mission_from_doc
+
+    docs, tasks = {}, []
+    for settings, seed, labels in entries:
+        key = repr(sorted(settings.items()))
+        if key not in docs:
+            try:
+                d = apply(doc, settings)
+                mission_from_doc(d, path)
+            except UserError as exc:
+                raise GridError(f"--set {describe(settings)}: {exc}") from None
+            docs[key] = (len(docs), d)
+        point, d = docs[key]
+        tasks.append(Task(run=len(tasks), point=point, seed=int(seed), doc=dict(d, seed=int(seed)), path=str(path),
+                          labels=dict(labels), settings=dict(settings), figures=figures))
+    return tasks
 
 
 def describe(settings: dict) -> str:

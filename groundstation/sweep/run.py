@@ -25,6 +25,11 @@ class Sweep:
     metrics: list = field(default_factory=list)
     name: str | None = None
     description: str = ""
+    more: list = field(default_factory=list)   # further (path, doc) missions: the grid runs on each
+
+    @property
+    def missions(self) -> list:
+        return [(self.mission_path, self.doc), *self.more]
 
 
 def sweep_for_mission(mission: str, sets: list[str], seeds: str | None, figures: str | None = None) -> Sweep:
@@ -44,15 +49,28 @@ def prepared(sweep: Sweep):
 
         if sweep.figures not in FIGURE_SETS:
             raise g.GridError(f"figures: unknown figure set {sweep.figures!r} (known: {', '.join(FIGURE_SETS)})")
-    for a in sweep.axes:
-        for s in a.settings:
-            for name in s:
-                g.targets(name, sweep.doc)      # a name that sets nothing: its own one-line error
+    for path, doc in sweep.missions:
+        for a in sweep.axes:
+            for s in a.settings:
+                for name in s:
+                    try:
+                        g.targets(name, doc)      # a name that sets nothing: its own one-line error
+                    except g.GridError as exc:
+                        where = f" (in {path})" if sweep.more else ""
+                        raise g.GridError(f"--set {exc}{where}") from None
     seeds = sweep.seeds
     if seeds is None:
         seed = sweep.doc.get("seed", 0)
         seeds = [seed if isinstance(seed, int) and not isinstance(seed, bool) else 0]
-    return g.validated_tasks(sweep.doc, sweep.mission_path, sweep.axes, seeds, figures=sweep.figures)
+    return g.validated_tasks(sweep.missions, sweep.axes, seeds, figures=sweep.figures)
+
+
+def shown_axes(sweep: Sweep, missions: dict) -> list:
+    """The axes of the CSV and the table: a ``mission`` axis first when the grid runs on several missions."""
+    if not sweep.more:
+        return list(sweep.axes)
+    names = tuple(dict.fromkeys(m.name for m in missions.values()))
+    return [g.Axis("mission", tuple({} for _ in names), names), *sweep.axes]
 
 
 def default_out(sweep: Sweep, mission_name: str) -> Path:
@@ -61,7 +79,8 @@ def default_out(sweep: Sweep, mission_name: str) -> Path:
 
 
 def run_sweep(sweep: Sweep, *, out: str | None = None, workers: int | None = None, cluster: str | None = None,
-              keep_runs: bool = False, quiet: bool = False, plots: bool = True) -> dict:
+              keep_runs: bool = False, quiet: bool = False, plots: bool = True,
+              connect_timeout_s: float = 10.0) -> dict:
     """Validate, run and write a sweep.  Returns {"out", "results", "rows", "wall_s", "workers"}."""
     from . import output
     from .engine import run_tasks
@@ -75,7 +94,7 @@ def run_sweep(sweep: Sweep, *, out: str | None = None, workers: int | None = Non
     if cluster:
         from .cluster import check_address
 
-        check_address(cluster)
+        check_address(cluster, connect_timeout_s)
     workers = max(1, int(workers if workers is not None else (os.cpu_count() or 1)))
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -87,21 +106,23 @@ def run_sweep(sweep: Sweep, *, out: str | None = None, workers: int | None = Non
     bar = None if quiet else progress_bar(f"sweep {sweep.name or mission_name}", len(tasks))
     wall0 = time.perf_counter()
     try:
-        results = run_tasks(tasks, workers=workers, cluster=cluster,
+        results = run_tasks(tasks, workers=workers, cluster=cluster, connect_timeout_s=connect_timeout_s,
                             on_done=(lambda r: bar.advance(r)) if bar is not None else None)
     finally:
         if bar is not None:
             bar.stop()
     wall = time.perf_counter() - wall0
-    rows = [output.run_row(r, sweep.axes) for r in results]
+    axes = shown_axes(sweep, missions)
+    rows = [output.run_row(r, axes) for r in results]
     from ..telemetry.files import write_atomic
 
     write_atomic(out_dir / "sweep.csv", output.csv_text(rows))
     metrics = output.main_metrics(rows, sweep.figures, sweep.metrics or None)
-    table = output.point_table(rows, sweep.axes, metrics)
+    table = output.point_table(rows, axes, metrics)
     engine = f"Dask cluster {cluster}" if cluster else f"{workers} worker process{'es' if workers > 1 else ''}"
-    head = [f"Mission: `{mission_name}` ({sweep.mission_path.name})",
-            f"Grid: {' x '.join(f'{a.name} ({len(a.labels)})' for a in sweep.axes) or 'the mission as it is'}; "
+    names = ", ".join(f"`{n}`" for n in dict.fromkeys(m.name for m in missions.values()))
+    head = [f"Mission{'s' if sweep.more else ''}: {names}",
+            f"Grid: {' x '.join(f'{a.name} ({len(a.labels)})' for a in axes) or 'the mission as it is'}; "
             f"seeds {g.format_seeds(sorted({t.seed for t in tasks}))}; {len(tasks)} runs",
             f"Ran on {engine} in {wall:.1f} s wall"]
     if sweep.description:
@@ -110,9 +131,9 @@ def run_sweep(sweep: Sweep, *, out: str | None = None, workers: int | None = Non
     if failed:
         head.append(f"{len(failed)} run(s) failed: see the `error` column of sweep.csv")
     title = f"Sweep: {sweep.name or mission_name}"
-    write_atomic(out_dir / "sweep.md", output.markdown(title, head, table, sweep.axes, metrics))
+    write_atomic(out_dir / "sweep.md", output.markdown(title, head, table, axes, metrics))
     if plots:
-        output.plot(out_dir / "sweep.png", table, sweep.axes, metrics, title)
+        output.plot(out_dir / "sweep.png", table, axes, metrics, title)
     return {"out": out_dir, "results": results, "rows": rows, "wall_s": wall, "workers": workers,
             "failed": failed, "table": table, "metrics": metrics}
 

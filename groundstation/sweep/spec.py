@@ -3,7 +3,8 @@
 
     name = "delay_compensation"          # optional: names the output folder and sweep.md (default: the file's)
     description = "..."                  # optional: the first line of sweep.md
-    mission = "zero_velocity"            # required: a mission file beside this one, or a shipped mission name
+    mission = "zero_velocity"            # required: a mission file beside this one or a shipped mission name,
+                                         # an array of them, or "*" (every shipped mission, as sim --all)
     seeds = "1-3"                        # optional: "1-10" / "1,3,5", an integer or an array of integers
     figures = "delay_compensation"       # optional: a study figure set (groundstation/sweep/figures.py)
     metrics = ["figures.t_below_2pct_s"] # optional: the columns of sweep.md (sweep.csv keys)
@@ -131,13 +132,25 @@ def load_spec(path: str | os.PathLike, *, extra_sets: list[str] = (), seeds: str
     if any(c in name for c in "/\\") or name.startswith(".") or not name.isprintable() or len(name) > 100:
         fail("name", f"must be a plain folder name, got {name!r}")
     description = string("description") or ""
-    mission_ref = string("mission", required=True)
-    beside = path.parent / mission_ref
-    try:
-        mission_path = beside if beside.is_file() else find_mission(mission_ref)
-    except UserError as exc:
-        fail("mission", str(exc))
-    mission_doc = read_mission_doc(mission_path)
+    refs = doc.get("mission")
+    if refs == "*":          # every shipped mission, as `hover-gs sim --all` flies them
+        from ..mission import list_missions
+
+        refs = [str(p) for p in list_missions()]
+    elif isinstance(refs, str) or refs is None:
+        refs = [string("mission", required=True)]
+    elif not (isinstance(refs, list) and refs and all(isinstance(r, str) and r.strip() for r in refs)):
+        fail("mission", f'must be a mission (file or shipped name), an array of them or "*", got {_kind(refs)}')
+    if len(set(refs)) != len(refs):
+        fail("mission", "names a mission twice")
+    mission_docs = []
+    for ref in refs:
+        beside = path.parent / ref
+        try:
+            mission_path = beside if beside.is_file() else find_mission(ref)
+        except UserError as exc:
+            fail("mission", str(exc))
+        mission_docs.append((mission_path, read_mission_doc(mission_path)))
 
     figures = string("figures")
     if figures is not None:
@@ -174,23 +187,26 @@ def load_spec(path: str | os.PathLike, *, extra_sets: list[str] = (), seeds: str
     if not isinstance(fixed, dict):
         fail("fixed", f"must be a table of settings, got {_kind(fixed)}")
     fixed = _flat(fixed)
-    try:
-        for k in fixed:
-            g.check_name(k, f"fixed.{k}")
-            g.targets(k, mission_doc)
-        mission_doc = g.apply(mission_doc, fixed)
-    except g.GridError as exc:
-        fail(None, str(exc))
+    docs = []
+    for mission_path, mission_doc in mission_docs:
+        try:
+            for k in fixed:
+                g.check_name(k, f"fixed.{k}")
+                g.targets(k, mission_doc)
+            docs.append((mission_path, g.apply(mission_doc, fixed)))
+        except g.GridError as exc:
+            fail("fixed", f"{exc}{f' (in {mission_path})' if len(mission_docs) > 1 else ''}")
 
     sets = doc.get("set", {})
     if not isinstance(sets, dict):
         fail("set", f"must be a table of axes, got {_kind(sets)}")
-    axes = [_axis(fail, k, v, mission_doc) for k, v in sets.items()]
+    axes = [_axis(fail, k, v, [d for _, d in docs]) for k, v in sets.items()]
     axes += [g.parse_set(s) for s in extra_sets]
-    return Sweep(mission_path, mission_doc, axes, seed_list, figures, list(metrics), name, description)
+    (first_path, first_doc), more = docs[0], docs[1:]
+    return Sweep(first_path, first_doc, axes, seed_list, figures, list(metrics), name, description, more)
 
 
-def _axis(fail, key: str, values, mission_doc: dict) -> g.Axis:
+def _axis(fail, key: str, values, mission_docs: list) -> g.Axis:
     where = f"set.{key}"
     if not isinstance(values, list) or not values:
         fail(where, "must be a non-empty array of values (or of tables for parameters set together)")
@@ -199,7 +215,8 @@ def _axis(fail, key: str, values, mission_doc: dict) -> g.Axis:
             if any(isinstance(v, dict) for v in values):
                 fail(where, "mixes tables and plain values")
             g.check_name(key, where)
-            g.targets(key, mission_doc)
+            for d in mission_docs:
+                g.targets(key, d)
             return g.make_axis(key, values, where)
         settings, labels = [], []
         keys = None
@@ -214,7 +231,8 @@ def _axis(fail, key: str, values, mission_doc: dict) -> g.Axis:
                 fail(f"{where}[{i}]", f"must set the same parameters as the first entry ({', '.join(sorted(keys))})")
             for k in flat:
                 g.check_name(k, f"{where}[{i}].{k}")
-                g.targets(k, mission_doc)
+                for d in mission_docs:
+                    g.targets(k, d)
             if label is None:
                 label = " ".join(f"{k}={v}" for k, v in flat.items())
             elif not isinstance(label, (str, int, float)) or isinstance(label, bool):
