@@ -6,8 +6,11 @@ thrust direction").  A script:
 
 Each shipped mission (``missions/*.toml``) is flown in lockstep (``run_lockstep``: emulated sensors, INS, the
 mission's link profile, ESC, motor and servo) once per direction rule and seed, with the mission's own seed
-replaced by the study's (so "seed 1" is the same noise for every rule).  The rule is selected through the
-``HOVER_GS_ALLOC_DIRECTION`` environment variable that ``Allocator.from_vehicle`` reads.
+replaced by the study's (so "seed 1" is the same noise for every rule).  The rule is the mission's
+``[control].allocation_direction`` (``hover-gs sim --alloc-direction``; it takes precedence over the
+``HOVER_GS_ALLOC_DIRECTION`` environment variable).  The runs go through the sweep engine (``groundstation/sweep``,
+the runs of ``hover-gs sweep``); the default grid is ``missions/sweeps/allocation_direction.toml``, and the figures
+are the sweep's ``allocation_direction`` figure set (``hover-gs sweep allocation_direction`` writes them per run).
 
 Figures per run, all from the *true* state (HOVER_SIM_TRUTH) at the controller steps:
 
@@ -27,125 +30,53 @@ Figures per run, all from the *true* state (HOVER_SIM_TRUTH) at the controller s
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
-import math
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-ENV = "HOVER_GS_ALLOC_DIRECTION"
 RULES = ("hysteresis", "best")
-MASS, J = 2.6, 0.096                  # kg, kg m^2 (vehicle file; Table 4.1 with m corrected)
-ESC_BRAKE_S = 0.150                   # §4.2.1, the ESC block of §6.1.1
-INS_ALLOWANCE_DEG = 2.0               # as tests/acceptance/test_real_fidelity.py
-WAYPOINT_REACH_M = 0.2
+SWEEP_SPEC = "allocation_direction"   # missions/sweeps/allocation_direction.toml: this study's grid as a sweep
 
 
 def shipped_missions() -> list[str]:
     return sorted(p.stem for p in (ROOT / "missions").glob("*.toml"))
 
 
-def energy(vx: float, vy: float, omega: float) -> float:
-    """Eq. 2.14."""
-    return 0.5 * MASS * (vx * vx + vy * vy) + 0.5 * J * omega * omega
+def fly_jobs(jobs, workers: int = 1) -> list[dict]:
+    """Fly the jobs (mission name, rule, seed) through the sweep engine (the runs of ``hover-gs sweep``, in
+    ``workers`` processes): each at real fidelity, the rule as the mission's ``allocation_direction``, with the
+    ``allocation_direction`` figures (groundstation/sweep/figures.py)."""
+    from groundstation.mission import find_mission, read_mission_doc
+    from groundstation.sweep.engine import run_tasks
+    from groundstation.sweep.grid import point_tasks
 
-
-def reversals(rpm: list[float]) -> tuple[int, int]:
-    """(reversals, reverse→forward reversals) of a commanded RPM sequence, zeros skipped."""
-    nz = [r for r in rpm if r != 0.0]
-    rev = sum(1 for a, b in zip(nz, nz[1:]) if (a > 0) != (b > 0))
-    r2f = sum(1 for a, b in zip(nz, nz[1:]) if a < 0 < b)
-    return rev, r2f
-
-
-def heading_band_deg(mission) -> float:
-    p = mission.phases[-1].params
-    if p.get("variant") == "proportional":
-        from groundstation.runs.driver import simulate_ideal_rows
-
-        ideal = simulate_ideal_rows(mission)
-        err = abs(sum(math.degrees(math.remainder(r["theta"] - p["heading"], 2 * math.pi)) for r in ideal[-25:]) / 25)
-        return max(p["tolerance_deg"], err) + INS_ALLOWANCE_DEG
-    return p.get("tolerance_deg", 1.0) + INS_ALLOWANCE_DEG
-
-
-def figures(mission, rows) -> dict:
-    """The figures of one run (see the module docstring)."""
-    rows = [r for r in rows if math.isfinite(r["vx"])]
-    dur = float(mission.duration)
-    rev, r2f = reversals([r["thrust_rpm"] for r in rows])
-    out = {"flips_per_s": rev / dur, "brake_s_per_s": r2f * ESC_BRAKE_S / dur}
-    n = len(rows)
-    tail = rows[int(0.7 * n):]
-
-    def mean(key, rs=tail):
-        return sum(r[key] for r in rs) / len(rs)
-
-    laws = {ph.law for ph in mission.phases}
-    last = mission.phases[-1]
-    if "goto" in laws:
-        goto = mission.phases[0]
-        wps = goto.params["waypoints"]
-        t_end = float(goto.until) if not isinstance(goto.until, str) else dur
-        k = 0
-        for r in rows:
-            if r["t"] >= t_end or k >= len(wps):
-                break
-            if math.hypot(r["x"] - wps[k][0], r["y"] - wps[k][1]) < WAYPOINT_REACH_M:
-                k += 1
-        out["waypoints_reached"] = k
-        out["waypoints"] = len(wps)
-        out["final_dist_m"] = math.hypot(rows[-1]["x"] - wps[-1][0], rows[-1]["y"] - wps[-1][1])
-    elif last.law == "heading":
-        target = last.params["heading"]
-        err = sum(math.degrees(math.remainder(r["theta"] - target, 2 * math.pi)) for r in rows[-25:]) / 25
-        band = heading_band_deg(mission)
-        tail_err = [math.degrees(math.remainder(r["theta"] - target, 2 * math.pi)) for r in tail]
-        rms = math.sqrt(sum(e * e for e in tail_err) / len(tail_err))
-        out.update(final_error_deg=err, band_deg=band, within=abs(err) <= band, rms_tail_deg=rms)
-    elif last.law == "zero_velocity":
-        e = [energy(r["vx"], r["vy"], r["omega"]) for r in rows]
-        t2 = None
-        for r, ei in zip(reversed(rows), reversed(e)):
-            if ei >= 0.02 * e[0]:
-                break
-            t2 = r["t"]
-        out.update(energy_end_pct=100 * sum(e[-25:]) / 25 / e[0], t_below_2pct_s=t2)
-    elif last.law == "constant_px":
-        p = last.params
-        ref = p["px"] / MASS if "px" in p else p["vx"]
-        out.update(vx_mean=mean("vx"), vx_ref=ref, vx_err_pct=100 * (mean("vx") - ref) / abs(ref),
-                   vy_mean=mean("vy"), omega_mean=mean("omega"))
-    elif last.law == "constant_pi":
-        p = last.params
-        ref = p["pi"] / J if "pi" in p else p["omega"]
-        out.update(omega_mean=mean("omega"), omega_ref=ref, omega_err_pct=100 * (mean("omega") - ref) / abs(ref),
-                   vx_abs=abs(mean("vx")), vy_abs=abs(mean("vy")))
-    return out
+    tasks = []
+    for name in dict.fromkeys(n for n, _, _ in jobs):
+        path = find_mission(name)
+        entries = [({"fidelity": "real", "alloc_direction": rule}, seed, {"mission": name})
+                   for n, rule, seed in jobs if n == name]
+        tasks += point_tasks(path, read_mission_doc(path), entries, figures="allocation_direction")
+    for i, t in enumerate(tasks):
+        t.run = i
+    by_task = {}
+    for t, r in zip(tasks, run_tasks(tasks, workers=workers)):
+        if r["error"]:
+            raise RuntimeError(f"{t.labels['mission']} {t.settings['alloc_direction']} {t.seed}: {r['error']}")
+        by_task[(t.labels["mission"], t.settings["alloc_direction"], t.seed)] = dict(
+            r["metrics"]["figures"], mission=t.labels["mission"], rule=t.settings["alloc_direction"], seed=t.seed,
+            wall_s=r["task_wall_s"])
+    return [by_task[j] for j in jobs]
 
 
 def fly(job) -> dict:
     """One lockstep run: (mission name, rule, seed) -> figures."""
-    name, rule, seed = job
-    os.environ[ENV] = rule
-    from groundstation.mission import find_mission, load_mission
-    from groundstation.runs.lockstep import run_lockstep
-
-    m = load_mission(find_mission(name))
-    m = dataclasses.replace(m, seed=int(seed), fidelity="real")
-    wall = time.perf_counter()
-    res = run_lockstep(m, delay_compensation=bool(m.control.get("delay_compensation")),
-                       link_profile=m.link_profile)
-    out = figures(m, res.rows)
-    out.update(mission=name, rule=rule, seed=seed, wall_s=time.perf_counter() - wall)
-    return out
+    return fly_jobs([job])[0]
 
 
 def cell(r: dict) -> str:
@@ -171,7 +102,7 @@ def main(argv=None) -> int:
     ap.add_argument("--missions", default="", help="comma-separated names (default: every shipped mission)")
     ap.add_argument("--rules", default=",".join(RULES))
     ap.add_argument("--seeds", default="1,2,3")
-    ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1))
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     names = [s for s in a.missions.split(",") if s] or shipped_missions()
@@ -189,11 +120,7 @@ def main(argv=None) -> int:
         return 2
     jobs = [(n, r, s) for n in names for s in seeds for r in rules]
     wall = time.perf_counter()
-    if a.jobs > 1:
-        with ProcessPoolExecutor(a.jobs) as ex:
-            results = list(ex.map(fly, jobs))
-    else:
-        results = [fly(j) for j in jobs]
+    results = fly_jobs(jobs, a.jobs)
     wall = time.perf_counter() - wall
     if a.json:
         print(json.dumps({"runs": results, "wall_s": wall}, indent=1))

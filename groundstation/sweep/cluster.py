@@ -59,7 +59,7 @@ def run_on_cluster(tasks, address: str, finish, *, connect_timeout_s: float = CO
     futures = client.map(run_task, payload, pure=False, key=[f"hover-sweep-run-{p['run']}-{id(payload)}"
                                                                for p in payload])
     try:
-        for fut in distributed.as_completed(futures):
+        for fut in distributed.as_completed(futures, loop=client.loop):
             finish(fut.result())
     except BaseException:
         client.cancel(futures)

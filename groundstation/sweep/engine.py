@@ -126,8 +126,14 @@ def run_tasks(tasks, *, workers: int = 1, on_done=None, cluster: str | None = No
 
 
 def physical(metrics: dict) -> dict:
-    """``metrics`` without the :data:`TIMING_KEYS` (what must be identical between two runs of a task)."""
-    return {k: v for k, v in metrics.items() if k not in TIMING_KEYS}
+    """``metrics`` without the :data:`TIMING_KEYS` at any depth (what must be identical between two runs of a
+    task)."""
+    return {k: physical(v) if isinstance(v, dict) else v for k, v in metrics.items() if k not in TIMING_KEYS}
+
+
+def is_timing(key: str) -> bool:
+    """Whether a flattened metrics key (sweep.csv's) is a timing entry."""
+    return key.split(".")[-1] in TIMING_KEYS
 
 
 def pool_workers(opts, n_missions: int) -> int:

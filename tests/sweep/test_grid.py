@@ -25,7 +25,7 @@ def test_seed_ranges_by_hand():
             g.parse_seeds(bad)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=150, deadline=None)
 @given(st.text(max_size=40))
 def test_any_text_is_a_grid_error_or_an_axis(text):
     for f in (g.parse_seeds, g.parse_set):

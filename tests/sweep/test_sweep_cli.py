@@ -1,0 +1,55 @@
+"""``hover-gs sweep`` through the real command line in a subprocess: bad names and values are one line naming the
+parameter, exit 2, no traceback and no output folder; an unreachable cluster is one line, exit 1, within the
+connect timeout."""
+import subprocess
+import time
+
+import pytest
+
+from sweep_helpers import PY, REPO, cli_env, short_missions
+
+
+def hover_gs(args, cwd, timeout=120):
+    return subprocess.run([PY, "-m", "groundstation.cli", *args], cwd=cwd, env=cli_env(), capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def one_error_line(r, code):
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == code, (r.returncode, r.stderr)
+    assert len(lines) == 1 and lines[0].startswith("hover-gs: error: "), r.stderr
+    assert "Traceback" not in r.stderr
+    return lines[0]
+
+
+@pytest.mark.parametrize("args, names", [
+    # the second point of the grid is bad: nothing runs, although the first is fine
+    (["--set", "k1=1,-1"], ["k1", "must be > 0"]),
+    (["--set", "k9=1,2"], ["k9", "zero_velocity: k1, k2"]),
+    (["--set", "delay_compensation=on,maybe", "--seeds", "1-3"], ["delay_compensation", "maybe"]),
+])
+def test_bad_grid_is_one_line_exit_2_nothing_written(tmp_path, args, names):
+    m = short_missions(tmp_path / "m")["zv_short"]
+    out = tmp_path / "out"
+    line = one_error_line(hover_gs(["sweep", str(m), *args, "--out", str(out), "--quiet"], tmp_path), 2)
+    for n in names:
+        assert n in line, line
+    assert not out.exists()
+    assert not (tmp_path / "runs").exists()
+
+
+def test_unreachable_cluster_is_one_line_exit_1(tmp_path):
+    import socket
+
+    with socket.socket() as s:           # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    m = short_missions(tmp_path / "m")["zv_short"]
+    out = tmp_path / "out"
+    t0 = time.monotonic()
+    r = hover_gs(["sweep", str(m), "--set", "k1=1,2", "--cluster", f"tcp://127.0.0.1:{port}",
+                  "--connect-timeout", "2", "--out", str(out), "--quiet"], tmp_path)
+    line = one_error_line(r, 1)
+    assert f"127.0.0.1:{port}" in line and "cannot reach" in line, line
+    assert time.monotonic() - t0 < 60
+    assert not out.exists()
