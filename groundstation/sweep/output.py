@@ -172,7 +172,8 @@ def markdown(title: str, header_lines: list[str], table: list[dict], axes, metri
 def plot(path: Path, table: list[dict], axes, metrics: list[tuple], title: str) -> Path | None:
     """Up to four main metrics against the first axis: the median over the seeds as a line (one per
     combination of the other axes), the worst as markers."""
-    metrics = [m for m in metrics if any(e["stats"][m[0]][0] is not None for e in table)][:4]
+    metrics = [m for m in metrics if any(not math.isnan(_finite(e["stats"][m[0]][i])) for e in table
+                                         for i in (0, 1))][:4]
     if not metrics:
         return None
     import matplotlib

@@ -1,0 +1,93 @@
+"""``hover-gs sweep`` on one core, two cores and a local Dask cluster, side by side in one run (issue 16 item 4).
+
+Not a test: ``python benchmarks/bench_sweep.py [--mission zero_velocity] [--set k1=1,2,4 --set k2=2.5,10]
+[--seeds 1-3] [--cluster-workers 2]``.
+
+The same grid is flown three (or four) times, each as the whole command a user runs (a ``hover-gs sweep``
+subprocess, start-up, forkserver and worker imports included): ``--workers 1``, ``--workers 2``, and
+``--cluster`` on a ``distributed.LocalCluster`` of 2 worker processes that this script starts (cold: its workers
+import the flight code on their first task, as a fresh cluster's would).  It prints each wall time, the speed-up
+against one worker (the goal: >= 1.8x for 2 workers on two cores), the runs per second, and checks that the three
+sweep.csv files agree but for the timing columns (the runs are deterministic).  The machine's load average is
+printed beside: other work on a shared machine takes cores from the workers.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+
+def sweep_cmd(a, out: Path, *extra) -> list[str]:
+    cmd = [sys.executable, "-m", "groundstation.cli", "sweep", a.mission, "--seeds", a.seeds, "--out", str(out),
+           "--quiet", "--no-plots"]
+    for s in a.sets:
+        cmd += ["--set", s]
+    return cmd + list(extra)
+
+
+def timed(cmd, env) -> float:
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise SystemExit(f"bench_sweep: {' '.join(cmd[3:6])} failed ({r.returncode}): {r.stderr.strip()[-500:]}")
+    return wall
+
+
+def rows(out: Path) -> list[dict]:
+    from groundstation.sweep.engine import is_timing
+
+    with open(out / "sweep.csv") as fh:
+        return [{k: v for k, v in r.items() if not is_timing(k)} for r in csv.DictReader(fh)]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--mission", default="zero_velocity")
+    ap.add_argument("--set", dest="sets", action="append", default=None, metavar="NAME=V1,V2")
+    ap.add_argument("--seeds", default="1-3")
+    ap.add_argument("--cluster-workers", type=int, default=2)
+    ap.add_argument("--no-cluster", action="store_true", help="skip the Dask row")
+    a = ap.parse_args(argv)
+    a.sets = a.sets or ["k1=1,2,4", "k2=2.5,10"]
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    results = {}
+    with tempfile.TemporaryDirectory(prefix="bench-sweep-") as tmp:
+        tmp = Path(tmp)
+        load0 = os.getloadavg()
+        for w in (1, 2):
+            results[f"{w} worker{'s' if w > 1 else ''}"] = (timed(sweep_cmd(a, tmp / f"w{w}", "--workers", str(w)),
+                                                                  env), tmp / f"w{w}")
+        if not a.no_cluster:
+            import distributed
+
+            with distributed.LocalCluster(n_workers=a.cluster_workers, threads_per_worker=1, processes=True,
+                                          dashboard_address=None, host="127.0.0.1") as cluster:
+                out = tmp / "dask"
+                results[f"Dask LocalCluster ({a.cluster_workers} workers)"] = (
+                    timed(sweep_cmd(a, out, "--cluster", cluster.scheduler_address), env), out)
+        load1 = os.getloadavg()
+        base_rows = rows(results["1 worker"][1])
+        n = len(base_rows)
+        same = {k: rows(out) == base_rows for k, (_, out) in results.items()}
+    base = results["1 worker"][0]
+    print(f"grid: {a.mission} {' '.join('--set ' + s for s in a.sets)} --seeds {a.seeds}: {n} lockstep runs; "
+          f"{os.cpu_count()} cores, load average {load0[0]:.2f} before, {load1[0]:.2f} after")
+    print(f"{'engine':34s} {'wall s':>8s} {'speed-up':>9s} {'runs/s':>7s}  same rows as 1 worker")
+    for k, (wall, _) in results.items():
+        print(f"{k:34s} {wall:8.1f} {base / wall:8.2f}x {n / wall:7.2f}  {'yes' if same[k] else 'NO'}")
+    return 0 if all(same.values()) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
