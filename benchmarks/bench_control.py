@@ -27,15 +27,16 @@ Each goal flies a ``before`` setting (what the issue measured: our laws as shipp
 
 Printed per goal, link and setting: each figure's median and worst over the seeds, beside the goal, and how many
 seeds meet every part of it.  "inf" = never (not within 1°, not home, not below 0.1 %).
+
+The runs go through the sweep engine (``groundstation/sweep``, the runs of ``hover-gs sweep``) with its
+``control_goals`` figure set (groundstation/sweep/figures.py, the one home of these figures).
 """
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -43,49 +44,13 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
+from groundstation.sweep.figures import (  # noqa: E402  (the goals' figures live with the sweep engine)
+    SLOW_LINK_FACTOR, STOP_GOAL, TURN_GOAL, TURN_HOLD_S, WAYPOINT_GOAL)
+
 LINKS = (("thesis-sim", None), ("f2m-f2m-22k", True))     # (profile, delay compensation: None = the mission's)
-SLOW_LINK_FACTOR = 1.5                                    # "the same within 1.5x" on f2m-f2m-22k
-TURN_GOAL = {"time_s": 3.2, "rms_deg": 0.5, "worst_deg": 1.0, "switches": 0}
-TURN_HOLD_S = 10.0
 TURN_DURATION_S = 4.8 + TURN_HOLD_S                       # the slow link's window ends at 14.8 s
-WAYPOINT_GOAL = {"corner_m": 0.1, "home_s": 60.0}
-STOP_GOAL = {"t_0p1pct_s": 12.0, "omega_end": 0.02, "v_end": 0.01}
 STOP_DURATION_S = 20.0
-ENERGY_FRACTION = 1e-3
-
-
-def _mission(name: str):
-    from groundstation.mission import find_mission, load_mission
-
-    return dataclasses.replace(load_mission(find_mission(name)), fidelity="real")
-
-
-def setting_mission(goal: str, setting: str, seed: int, profile: str, dc):
-    """The mission a (goal, setting) flies on ``seed`` over ``profile`` (``dc``: delay compensation, or None
-    for the mission's own)."""
-    if goal == "turn":
-        if setting == "after":
-            m = _mission("turn_fast")
-        else:
-            m = _mission("heading_rest_smooth")
-            p0 = m.phases[0]
-            params = dict(p0.params, heading=math.pi)
-            if setting == "before_omega3":
-                params["omega"] = 3.0
-            m = dataclasses.replace(m, phases=[dataclasses.replace(p0, params=params)])
-        m = dataclasses.replace(m, duration=TURN_DURATION_S)
-    elif goal == "waypoints":
-        m = _mission(AFTER.get("waypoints") if setting == "after" else "waypoints")
-    elif goal == "stop":
-        m = _mission(AFTER.get("stop") if setting == "after" else "zero_velocity")
-        m = dataclasses.replace(m, duration=STOP_DURATION_S)
-    else:
-        raise ValueError(goal)
-    control = dict(m.control)
-    if dc is not None:
-        control["delay_compensation"] = bool(dc)
-    return dataclasses.replace(m, seed=int(seed), link_profile=profile, control=control)
-
+__all__ = ["SLOW_LINK_FACTOR", "STOP_GOAL", "TURN_GOAL", "WAYPOINT_GOAL"]
 
 # The missions of the "after" settings (goal -> mission name); a goal without one has no "after" row.
 AFTER = {"turn": "turn_fast", "stop": "stop_terminal"}
@@ -93,64 +58,62 @@ SETTINGS = {"turn": ("before", "before_omega3", "after"), "waypoints": ("before"
             "stop": ("before", "after")}
 
 
-def turn_figures(rows, target: float, t_goal: float) -> dict:
-    t = np.array([r["t"] for r in rows])
-    err = np.degrees(np.remainder(np.array([r["theta"] for r in rows]) - target + math.pi, 2 * math.pi) - math.pi)
-    inside = np.flatnonzero(np.abs(err) <= 1.0)
-    sel = (t >= t_goal) & (t <= t_goal + TURN_HOLD_S)
-    modes = [r["mode"] for r in rows]
-    sw = sum(1 for i in range(1, len(modes)) if sel[i] and modes[i] != modes[i - 1])
-    est = np.degrees(np.remainder(np.array([r["est_theta"] for r in rows]) - np.array([r["theta"] for r in rows])
-                                  + math.pi, 2 * math.pi) - math.pi)
-    return {"time_s": float(t[inside[0]]) if len(inside) else math.inf,
-            "rms_deg": float(np.sqrt(np.mean(err[sel] ** 2))), "worst_deg": float(np.max(np.abs(err[sel]))),
-            "switches": float(sw), "est_rms_deg": float(np.sqrt(np.mean(est[sel] ** 2)))}
-
-
-def waypoint_figures(rows, phase) -> dict:
-    from groundstation.telemetry.metrics import leg_metrics
-    from groundstation.telemetry.trace import as_trace
-
-    wps = phase.params["waypoints"]
-    legs = leg_metrics(as_trace(rows), 0.0, float(phase.until) if phase.until != "end" else math.inf, wps,
-                       WAYPOINT_GOAL["corner_m"])
-    closest = [lg["closest_m"] for lg in legs[:len(wps) - 1]]
-    closest += [math.inf] * (len(wps) - 1 - len(closest))
-    home = legs[-1]["t_reached_s"] if len(legs) == len(wps) and legs[-1]["reached"] else None
-    return {"corner_m": max(closest), "home_s": math.inf if home is None else float(home)}
-
-
-def stop_figures(rows, m: float, J: float) -> dict:
-    t = np.array([r["t"] for r in rows])
-    vx, vy, om = (np.array([r[c] for r in rows]) for c in ("vx", "vy", "omega"))
-    E = 0.5 * m * (vx ** 2 + vy ** 2) + 0.5 * J * om ** 2
-    above = np.flatnonzero(E > ENERGY_FRACTION * E[0])
-    if len(above) == 0:
-        t01 = 0.0
-    elif above[-1] == len(E) - 1:
-        t01 = math.inf
+def setting_of(goal: str, setting: str, profile: str, dc) -> tuple[str, dict]:
+    """The mission a (goal, setting) flies over ``profile`` (``dc``: delay compensation, or None for the
+    mission's own) and the sweep settings that make it, at real fidelity."""
+    settings = {"fidelity": "real", "link_profile": profile}
+    if dc is not None:
+        settings["delay_compensation"] = bool(dc)
+    if goal == "turn":
+        if setting == "after":
+            name = "turn_fast"
+        else:
+            name = "heading_rest_smooth"
+            settings["phase[0].heading"] = math.pi
+            if setting == "before_omega3":
+                settings["phase[0].omega"] = 3.0
+        settings["duration"] = TURN_DURATION_S
+    elif goal == "waypoints":
+        name = AFTER.get("waypoints") if setting == "after" else "waypoints"
+    elif goal == "stop":
+        name = AFTER.get("stop") if setting == "after" else "zero_velocity"
+        settings["duration"] = STOP_DURATION_S
     else:
-        t01 = float(t[above[-1] + 1])
-    end = t >= t[-1] - 0.5
-    return {"t_0p1pct_s": t01, "omega_end": float(np.max(np.abs(om[end]))),
-            "v_end": float(np.max(np.hypot(vx, vy)[end]))}
+        raise ValueError(goal)
+    return name, settings
+
+
+def fly_tasks(tasks, workers: int = 1) -> list:
+    """Fly the tasks (goal, setting, seed, profile, dc) through the sweep engine (the runs of ``hover-gs sweep``,
+    in ``workers`` processes) with the ``control_goals`` figures; [(task, figures)] in order."""
+    from groundstation.mission import find_mission, read_mission_doc
+    from groundstation.sweep.engine import run_tasks
+    from groundstation.sweep.grid import point_tasks
+
+    by_name: dict = {}
+    for task in tasks:
+        goal, setting, seed, profile, dc = task
+        name, settings = setting_of(goal, setting, profile, dc)
+        by_name.setdefault(name, []).append((task, settings, seed))
+    runs, order = [], []
+    for name, items in by_name.items():
+        path = find_mission(name)
+        runs += point_tasks(path, read_mission_doc(path), [(st, sd, {}) for _, st, sd in items],
+                            figures="control_goals")
+        order += [t for t, _, _ in items]
+    for i, r in enumerate(runs):
+        r.run = i
+    got = {}
+    for task, r in zip(order, run_tasks(runs, workers=workers)):
+        if r["error"]:
+            raise RuntimeError(f"{task}: {r['error']}")
+        got[task] = r["metrics"]["figures"]
+    return [(t, got[t]) for t in tasks]
 
 
 def fly(task):
     """One lockstep run: task = (goal, setting, seed, profile, dc) -> (task, figures)."""
-    from groundstation.runs.lockstep import run_lockstep
-
-    goal, setting, seed, profile, dc = task
-    m = setting_mission(goal, setting, seed, profile, dc)
-    res = run_lockstep(m, delay_compensation=bool(m.control.get("delay_compensation")), link_profile=profile)
-    rows = [r for r in res.rows if math.isfinite(r["vx"])]
-    if goal == "turn":
-        factor = 1.0 if profile == LINKS[0][0] else SLOW_LINK_FACTOR
-        return task, turn_figures(rows, m.phases[0].params["heading"], TURN_GOAL["time_s"] * factor)
-    if goal == "waypoints":
-        return task, waypoint_figures(rows, m.phases[0])
-    body = m.vehicle.get("body", {})
-    return task, stop_figures(rows, float(body.get("mass_kg", 2.6)), float(body.get("inertia_kgm2", 0.096)))
+    return fly_tasks([task])[0]
 
 
 def goal_for(goal: str, profile: str) -> dict:
@@ -210,9 +173,8 @@ def main(argv=None) -> int:
              if (st != "after" or g in AFTER) and (only is None or st in only)
              for prof, dc in LINKS for s in seeds]
     results = {}
-    with ProcessPoolExecutor(max_workers=a.jobs) as ex:
-        for (g, st, s, prof, _dc), fig in ex.map(fly, tasks):
-            results[(g, st, s, prof)] = fig
+    for (g, st, s, prof, _dc), fig in fly_tasks(tasks, a.jobs):
+        results[(g, st, s, prof)] = fig
     print(f"# seeds {seeds[0]}..{seeds[-1]} ({len(seeds)}), lockstep, real fidelity, truth figures")
     for g in goals:
         report(g, results, seeds, a.per_seed)

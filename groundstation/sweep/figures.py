@@ -13,6 +13,8 @@ All figures are on the *true* state (HOVER_SIM_TRUTH) at the controller steps; r
   (:func:`reference_floor_J`).
 * ``allocation_direction`` (docs/control.md, "Allocation: thrust direction"): reversals and ESC brake time per
   second, and the mission's headline figure (energy, velocity or turn-rate error, heading error, waypoints).
+* ``control_goals`` (docs/control.md, issue 18; ``benchmarks/bench_control.py``): the turn's, the waypoints' or
+  the stop's figures, by the mission's first law.
 """
 from __future__ import annotations
 
@@ -230,6 +232,86 @@ def allocation_direction(mission, rows) -> dict:
     return out
 
 
+# -- control goals (issue 18; benchmarks/bench_control.py) ---------------------------------------------------------
+TURN_GOAL = {"time_s": 3.2, "rms_deg": 0.5, "worst_deg": 1.0, "switches": 0}
+TURN_HOLD_S = 10.0
+FAST_LINK = "thesis-sim"          # the turn's goal holds as it is on this link ...
+SLOW_LINK_FACTOR = 1.5            # ... and within 1.5x on the others (f2m-f2m-22k)
+WAYPOINT_GOAL = {"corner_m": 0.1, "home_s": 60.0}
+STOP_GOAL = {"t_0p1pct_s": 12.0, "omega_end": 0.02, "v_end": 0.01}
+ENERGY_FRACTION = 1e-3
+
+
+def turn_figures(rows, target: float, t_goal: float) -> dict:
+    """The turn goal's figures: the first time within 1° (s); over the :data:`TURN_HOLD_S` from ``t_goal``, the
+    rms and largest |error| (deg), the mode switches, and the estimate's rms heading error (deg)."""
+    import numpy as np
+
+    t = np.array([r["t"] for r in rows])
+    err = np.degrees(np.remainder(np.array([r["theta"] for r in rows]) - target + math.pi, 2 * math.pi) - math.pi)
+    inside = np.flatnonzero(np.abs(err) <= 1.0)
+    sel = (t >= t_goal) & (t <= t_goal + TURN_HOLD_S)
+    modes = [r["mode"] for r in rows]
+    sw = sum(1 for i in range(1, len(modes)) if sel[i] and modes[i] != modes[i - 1])
+    est = np.degrees(np.remainder(np.array([r["est_theta"] for r in rows]) - np.array([r["theta"] for r in rows])
+                                  + math.pi, 2 * math.pi) - math.pi)
+    return {"time_s": float(t[inside[0]]) if len(inside) else math.inf,
+            "rms_deg": float(np.sqrt(np.mean(err[sel] ** 2))), "worst_deg": float(np.max(np.abs(err[sel]))),
+            "switches": float(sw), "est_rms_deg": float(np.sqrt(np.mean(est[sel] ** 2)))}
+
+
+def waypoint_figures(rows, phase) -> dict:
+    """The waypoints goal's figures: the largest of the closest approaches to the corners (m) and the time home
+    is first within the corner tolerance (s) (:func:`groundstation.telemetry.metrics.leg_metrics`, in order)."""
+    from ..telemetry.metrics import leg_metrics
+    from ..telemetry.trace import as_trace
+
+    wps = phase.params["waypoints"]
+    legs = leg_metrics(as_trace(rows), 0.0, float(phase.until) if phase.until != "end" else math.inf, wps,
+                       WAYPOINT_GOAL["corner_m"])
+    closest = [lg["closest_m"] for lg in legs[:len(wps) - 1]]
+    closest += [math.inf] * (len(wps) - 1 - len(closest))
+    home = legs[-1]["t_reached_s"] if len(legs) == len(wps) and legs[-1]["reached"] else None
+    return {"corner_m": max(closest), "home_s": math.inf if home is None else float(home)}
+
+
+def stop_figures(rows, m: float, J: float) -> dict:
+    """The stop goal's figures: the time from which the energy (eq. 2.14) stays below 0.1 % of its start (s); the
+    largest |Ω| (rad/s) and |v| (m/s) over the last 0.5 s."""
+    import numpy as np
+
+    t = np.array([r["t"] for r in rows])
+    vx, vy, om = (np.array([r[c] for r in rows]) for c in ("vx", "vy", "omega"))
+    E = 0.5 * m * (vx ** 2 + vy ** 2) + 0.5 * J * om ** 2
+    above = np.flatnonzero(E > ENERGY_FRACTION * E[0])
+    if len(above) == 0:
+        t01 = 0.0
+    elif above[-1] == len(E) - 1:
+        t01 = math.inf
+    else:
+        t01 = float(t[above[-1] + 1])
+    end = t >= t[-1] - 0.5
+    return {"t_0p1pct_s": t01, "omega_end": float(np.max(np.abs(om[end]))),
+            "v_end": float(np.max(np.hypot(vx, vy)[end]))}
+
+
+def turn_goal_time_s(link_profile: str | None) -> float:
+    return TURN_GOAL["time_s"] * (1.0 if link_profile == FAST_LINK else SLOW_LINK_FACTOR)
+
+
+def control_goals(mission, rows) -> dict:
+    """The ``control_goals`` figure set: the turn's (a heading mission), the waypoints' (a goto mission) or the
+    stop's (any other), as benchmarks/bench_control.py reports them."""
+    rows = finite_rows(rows)
+    law = mission.phases[0].law
+    if law == "heading":
+        return turn_figures(rows, mission.phases[0].params["heading"], turn_goal_time_s(mission.link_profile))
+    if law == "goto":
+        return waypoint_figures(rows, mission.phases[0])
+    body = mission.vehicle.get("body", {})
+    return stop_figures(rows, float(body.get("mass_kg", 2.6)), float(body.get("inertia_kgm2", 0.096)))
+
+
 # name -> (function, main figures for sweep.md: (key, how the worst is taken: "max" | "min" | "abs"))
 FIGURE_SETS = {
     "delay_compensation": (delay_compensation, (("t_below_10pct_s", "max"), ("t_below_2pct_s", "max"),
@@ -240,6 +322,9 @@ FIGURE_SETS = {
                                                     ("vx_err_pct", "abs"), ("omega_err_pct", "abs"),
                                                     ("final_error_deg", "abs"), ("rms_tail_deg", "max"),
                                                     ("waypoints_reached", "min"), ("final_dist_m", "max"))),
+    "control_goals": (control_goals, (("time_s", "max"), ("rms_deg", "max"), ("worst_deg", "max"),
+                                      ("switches", "max"), ("corner_m", "max"), ("home_s", "max"),
+                                      ("t_0p1pct_s", "max"), ("omega_end", "max"), ("v_end", "max"))),
 }
 
 
