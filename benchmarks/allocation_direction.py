@@ -52,26 +52,12 @@ def fly_jobs(jobs, workers: int = 1) -> list[dict]:
     """Fly the jobs (mission name, rule, seed) through the sweep engine (the runs of ``hover-gs sweep``, in
     ``workers`` processes): each at real fidelity, the rule as the mission's ``allocation_direction``, with the
     ``allocation_direction`` figures (groundstation/sweep/figures.py)."""
-    from groundstation.mission import find_mission, read_mission_doc
-    from groundstation.sweep.engine import run_tasks
-    from groundstation.sweep.grid import point_tasks
+    from groundstation.sweep.engine import study_figures
 
-    tasks = []
-    for name in dict.fromkeys(n for n, _, _ in jobs):
-        path = find_mission(name)
-        entries = [({"fidelity": "real", "alloc_direction": rule}, seed, {"mission": name})
-                   for n, rule, seed in jobs if n == name]
-        tasks += point_tasks(path, read_mission_doc(path), entries, figures="allocation_direction")
-    for i, t in enumerate(tasks):
-        t.run = i
-    by_task = {}
-    for t, r in zip(tasks, run_tasks(tasks, workers=workers)):
-        if r["error"]:
-            raise RuntimeError(f"{t.labels['mission']} {t.settings['alloc_direction']} {t.seed}: {r['error']}")
-        by_task[(t.labels["mission"], t.settings["alloc_direction"], t.seed)] = dict(
-            r["metrics"]["figures"], mission=t.labels["mission"], rule=t.settings["alloc_direction"], seed=t.seed,
-            wall_s=r["task_wall_s"])
-    return [by_task[j] for j in jobs]
+    jobs = list(jobs)
+    figs = study_figures([(j, j[0], {"fidelity": "real", "alloc_direction": j[1]}, j[2]) for j in jobs],
+                         "allocation_direction", workers)
+    return [dict(figs[j], mission=j[0], rule=j[1], seed=j[2]) for j in jobs]
 
 
 def fly(job) -> dict:

@@ -86,29 +86,11 @@ def setting_of(goal: str, setting: str, profile: str, dc) -> tuple[str, dict]:
 def fly_tasks(tasks, workers: int = 1) -> list:
     """Fly the tasks (goal, setting, seed, profile, dc) through the sweep engine (the runs of ``hover-gs sweep``,
     in ``workers`` processes) with the ``control_goals`` figures; [(task, figures)] in order."""
-    from groundstation.mission import find_mission, read_mission_doc
-    from groundstation.sweep.engine import run_tasks
-    from groundstation.sweep.grid import point_tasks
+    from groundstation.sweep.engine import study_figures
 
-    by_name: dict = {}
-    for task in tasks:
-        goal, setting, seed, profile, dc = task
-        name, settings = setting_of(goal, setting, profile, dc)
-        by_name.setdefault(name, []).append((task, settings, seed))
-    runs, order = [], []
-    for name, items in by_name.items():
-        path = find_mission(name)
-        runs += point_tasks(path, read_mission_doc(path), [(st, sd, {}) for _, st, sd in items],
-                            figures="control_goals")
-        order += [t for t, _, _ in items]
-    for i, r in enumerate(runs):
-        r.run = i
-    got = {}
-    for task, r in zip(order, run_tasks(runs, workers=workers)):
-        if r["error"]:
-            raise RuntimeError(f"{task}: {r['error']}")
-        got[task] = r["metrics"]["figures"]
-    return [(t, got[t]) for t in tasks]
+    jobs = [(t, *setting_of(t[0], t[1], t[3], t[4]), t[2]) for t in tasks]
+    figs = study_figures(jobs, "control_goals", workers)
+    return [(t, {k: v for k, v in figs[t].items() if k != "wall_s"}) for t in tasks]
 
 
 def fly(task):

@@ -91,21 +91,11 @@ def judge(t, energy, rpm, floor_J: float) -> dict:
 def fly_jobs(jobs, workers: int = 1) -> dict:
     """Fly the jobs (start, k1, k2, seed, compensation, duration) through the sweep engine (the run of
     ``hover-gs sweep``, in ``workers`` processes); job -> its ``delay_compensation`` figures and wall s."""
-    from groundstation.mission import find_mission, read_mission_doc
-    from groundstation.sweep.engine import run_tasks
-    from groundstation.sweep.grid import point_tasks
+    from groundstation.sweep.engine import study_figures
 
     jobs = list(dict.fromkeys(jobs))
-    path = find_mission("zero_velocity")
-    entries = [(study_settings(s, k1, k2, dc, dur), seed, {"start": s}) for s, k1, k2, seed, dc, dur in jobs]
-    results = run_tasks(point_tasks(path, read_mission_doc(path), entries, figures="delay_compensation"),
-                        workers=workers)
-    out = {}
-    for job, r in zip(jobs, results):
-        if r["error"]:
-            raise RuntimeError(f"{job}: {r['error']}")
-        out[job] = dict(r["metrics"]["figures"], wall_s=r["task_wall_s"])
-    return out
+    return study_figures([(j, "zero_velocity", study_settings(j[0], j[1], j[2], j[4], j[5]), j[3]) for j in jobs],
+                         "delay_compensation", workers)
 
 
 def _figures(job, fig: dict, floor_J: float) -> dict:

@@ -82,6 +82,13 @@ def figure_function(name: str | None):
     return figure_set(name)
 
 
+def _worker_init() -> None:
+    """A worker ignores Ctrl-C (the terminal sends it to the whole process group): the parent stops the pool."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _context():
     import multiprocessing as mp
 
@@ -113,12 +120,15 @@ def run_tasks(tasks, *, workers: int = 1, on_done=None, cluster: str | None = No
     else:
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        ex = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=_context())
+        ex = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=_context(),
+                                 initializer=_worker_init)
         try:
             futures = [ex.submit(run_task, t.__dict__ if not isinstance(t, dict) else t) for t in tasks]
             for f in as_completed(futures):
                 finish(f.result())
-        except BaseException:
+        except BaseException:        # Ctrl-C (the workers ignore it) or a broken pool: stop the workers now
+            for proc in list((getattr(ex, "_processes", None) or {}).values()):
+                proc.terminate()
             ex.shutdown(wait=False, cancel_futures=True)
             raise
         ex.shutdown(wait=True)
@@ -185,3 +195,28 @@ def run_missions_in_pool(todo, opts, workers: int) -> list:
             raise UserError(r["error"], exit_code=r.get("exit_code", 1))
     return [Outcome(m, out, r["metrics"], ok=r["verdict"] == "clean", verdict=r["verdict"])
             for (m, out), r in zip(todo, results)]
+
+
+def study_figures(jobs, figures: str, workers: int = 1) -> dict:
+    """A study script's runs (benchmarks/delay_compensation.py, allocation_direction.py, bench_control.py):
+    ``jobs`` are (key, mission name or file, settings, seed); each is flown as a sweep task with the figure set
+    ``figures``, in ``workers`` processes.  Returns key -> the run's figures plus ``wall_s``; a failed run is a
+    RuntimeError naming its key."""
+    from ..mission import find_mission, read_mission_doc
+    from .grid import point_tasks
+
+    jobs = list(jobs)
+    tasks, keys = [], []
+    for name in dict.fromkeys(j[1] for j in jobs):
+        path = find_mission(name)
+        mine = [j for j in jobs if j[1] == name]
+        tasks += point_tasks(path, read_mission_doc(path), [(st, sd, {}) for _, _, st, sd in mine], figures=figures)
+        keys += [k for k, _, _, _ in mine]
+    for i, t in enumerate(tasks):
+        t.run = i
+    out = {}
+    for key, r in zip(keys, run_tasks(tasks, workers=workers)):
+        if r["error"]:
+            raise RuntimeError(f"{key}: {r['error']}")
+        out[key] = dict(r["metrics"]["figures"], wall_s=r["task_wall_s"])
+    return out

@@ -1,7 +1,6 @@
 """The sweep grid: --seeds and --set parsing (hypothesis: every text gets a value or a one-line GridError), the
 cartesian product, and what a parameter name sets in a mission document."""
 import math
-import tomllib
 
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -75,29 +74,12 @@ def test_points_are_the_cartesian_product(sizes):
 
 
 def _doc():
-    return tomllib.loads("""
-name = "m"
-duration = 5.0
-[initial]
-x = 0.0
-y = 0.0
-theta = 0.0
-vx = 0.0
-vy = 0.0
-omega = 0.0
-[[phase]]
-law = "zero_velocity"
-k1 = 1.0
-until = 2.0
-[[phase]]
-law = "heading"
-variant = "smooth"
-heading = 1.0
-k1 = 6.0
-until = "end"
-[phase.real]
-k1 = 3.0
-""")
+    """A two-phase mission document (law 2.16, then the smooth heading law with a [phase.real] table)."""
+    start = dict.fromkeys(("x", "y", "theta", "vx", "vy", "omega"), 0.0)
+    return {"name": "m", "duration": 5.0, "initial": start,
+            "phase": [{"law": "zero_velocity", "k1": 1.0, "until": 2.0},
+                      {"law": "heading", "variant": "smooth", "heading": 1.0, "k1": 6.0, "until": "end",
+                       "real": {"k1": 3.0}}]}
 
 
 def test_names_and_what_they_set():
