@@ -55,10 +55,14 @@ def run(args) -> int:
         paths = [find_mission("default")]
     # Load (and so validate) every mission before flying any: a bad file writes nothing.
     missions = [load_mission(p) for p in paths]
-    if args.workers is not None and args.workers < 1:
-        from ..errors import UserError
+    from ..errors import UserError
 
+    if args.workers is not None and args.workers < 1:
         raise UserError(f"--workers: must be >= 1, got {args.workers}")
+    if args.workers is not None and args.workers > 1 and (args.realtime or args.forward or args.gamepad
+                                                           or args.signing_key):
+        raise UserError("--workers: only for lockstep runs without --forward, --gamepad or --signing-key "
+                        "(those fly one mission at a time)")
     if args.alloc_direction:
         missions = [with_control(m, allocation_direction=args.alloc_direction) for m in missions]
     opts = RunOptions(
