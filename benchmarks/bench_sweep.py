@@ -1,7 +1,7 @@
 """``hover-gs sweep`` on one core, two cores and a local Dask cluster, side by side in one run (issue 16 item 4).
 
-Not a test: ``python benchmarks/bench_sweep.py [--mission zero_velocity] [--set k1=1,2,4 --set k2=2.5,10]
-[--seeds 1-3] [--cluster-workers 2]``.
+Not a test: ``python benchmarks/bench_sweep.py [--mission zero_velocity] [--set k1=1,2,4 --set k2=2.5,10
+--set duration=10] [--seeds 1-4] [--cluster-workers 2]`` (the default: 24 lockstep runs of 10 s).
 
 The same grid is flown three (or four) times, each as the whole command a user runs (a ``hover-gs sweep``
 subprocess, start-up, forkserver and worker imports included): ``--workers 1``, ``--workers 2``, and
@@ -55,11 +55,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mission", default="zero_velocity")
     ap.add_argument("--set", dest="sets", action="append", default=None, metavar="NAME=V1,V2")
-    ap.add_argument("--seeds", default="1-3")
+    ap.add_argument("--seeds", default="1-4")
     ap.add_argument("--cluster-workers", type=int, default=2)
     ap.add_argument("--no-cluster", action="store_true", help="skip the Dask row")
     a = ap.parse_args(argv)
-    a.sets = a.sets or ["k1=1,2,4", "k2=2.5,10"]
+    a.sets = a.sets or ["k1=1,2,4", "k2=2.5,10", "duration=10"]
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     results = {}
     with tempfile.TemporaryDirectory(prefix="bench-sweep-") as tmp:
