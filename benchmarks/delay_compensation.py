@@ -36,7 +36,8 @@ direction reversals per second over the run (each reverse→forward costs the ES
 
 The runs go through the sweep engine (``groundstation/sweep``, the runs of ``hover-gs sweep``); the default grid
 is ``missions/sweeps/delay_compensation.toml`` (``hover-gs sweep delay_compensation`` writes the same figures
-per run into sweep.csv; this script adds the floor and the verdict).
+per run into sweep.csv; this script adds the floor and the verdict, also for a sweep's rows:
+``--from-sweep runs/<...>/sweep.csv`` prints this table without flying anything).
 """
 from __future__ import annotations
 
@@ -158,7 +159,21 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="seed 1, k1 = 1, 4, 8, 32 (and 4/8)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes")
     ap.add_argument("--json", action="store_true", help="one JSON object with every run")
+    ap.add_argument("--from-sweep", metavar="CSV", help="no runs: the table from the sweep.csv of "
+                    "`hover-gs sweep delay_compensation` (the floor from its reference rows)")
     a = ap.parse_args(argv)
+    if a.from_sweep:
+        try:
+            results, floor_J, note = study_from_sweep(a.from_sweep)
+        except (OSError, KeyError, ValueError) as exc:
+            print(f"delay_compensation: --from-sweep {a.from_sweep}: {exc}", file=sys.stderr)
+            return 2
+        starts = list(dict.fromkeys(r["start"] for r in results))
+        gains = sorted({(r["k1"], r["k2"]) for r in results})
+        seeds = sorted({r["seed"] for r in results})
+        a.duration = results[0]["duration"]
+        print(note)
+        return print_study(a, results, floor_J, starts, gains, seeds, len(results), None)
     if a.quick:
         a.gains, a.seeds = "1,4,8,32", "1"
     try:
@@ -182,6 +197,47 @@ def main(argv=None) -> int:
     wall = time.perf_counter()
     results, floor_J = run_study(jobs, a.jobs)
     wall = time.perf_counter() - wall
+    return print_study(a, results, floor_J, starts, gains, seeds, len(jobs), wall)
+
+
+def study_from_sweep(path: str):
+    """(results, floor, a note) from a ``hover-gs sweep delay_compensation`` sweep.csv: each row's
+    ``figures.*`` judged against the floor of its reference rows (:data:`REFERENCE` on the
+    :data:`REFERENCE_SEEDS` it has)."""
+    import csv
+
+    def num(v):
+        return None if v == "" else float(v)
+
+    keys = ("initial_J", "t_below_2pct_s", "t_below_5pct_s", "t_below_10pct_s", "energy_15s_pct", "tail_mean_J",
+            "tail_max_J", "tail_full_reversals_per_s", "flips_per_s")
+    rows = []
+    with open(path, newline="") as fh:
+        for r in csv.DictReader(fh):
+            fig = {k: num(r[f"figures.{k}"]) for k in keys}
+            fig["wall_s"] = num(r["wall_time_s"])
+            job = (r["start"], float(r["k1"]), float(r["k2"]), int(r["seed"]), r["delay_compensation"] == "True",
+                   float(r["settings.duration_s"]))
+            rows.append((job, fig))
+    if not rows:
+        raise ValueError("no runs")
+    refs = [fig for (s, k1, k2, sd, dc, _), fig in rows
+            if (s, k1, k2, dc) == REFERENCE and sd in REFERENCE_SEEDS]
+    if not refs:
+        raise ValueError("no reference rows (start rest, k1 1, k2 2.5, compensation off, seeds 1-3)")
+    floor_J = reference_floor_J(refs)
+    got = sorted({j[3] for j, _ in rows if (j[0], j[1], j[2], j[4]) == REFERENCE and j[3] in REFERENCE_SEEDS})
+    note = (f"from {path}: {len(rows)} runs; floor from reference seeds {','.join(map(str, got))}"
+            + ("" if len(got) == len(REFERENCE_SEEDS) else f" (the study's: {','.join(map(str, REFERENCE_SEEDS))})"))
+    results = []
+    for job, fig in rows:
+        out = _figures(job, fig, floor_J)
+        out["duration"] = job[5]
+        results.append(out)
+    return results, floor_J, note
+
+
+def print_study(a, results, floor_J: float, starts, gains, seeds, n_jobs: int, wall) -> int:
     if a.json:
         print(json.dumps({"profile": PROFILE, "floor_J": floor_J, "runs": results, "wall_s": wall}, indent=1))
         return 0
@@ -210,7 +266,8 @@ def main(argv=None) -> int:
             lab = "on " if dc else "off"
             txt = "none" if largest is None else f"k1 = {largest:g}, k2 = {a.ratio * largest:g}"
             print(f"  largest stable gain, compensation {lab}: {txt}{' (every gain tried)' if every else ''}")
-    print(f"\n{len(jobs)} runs (+ reference) in {wall:.1f} s wall ({a.jobs} processes)")
+    if wall is not None:
+        print(f"\n{n_jobs} runs (+ reference) in {wall:.1f} s wall ({a.jobs} processes)")
     return 0
 
 
