@@ -73,7 +73,6 @@ def test_local_dask_cluster_gives_the_same_metrics(missions, one_worker, tmp_pat
 
 def test_sim_missions_in_workers_write_the_same_report(missions, tmp_path):
     from groundstation.mission import load_mission
-    from groundstation.report import write_report
     from groundstation.runs.driver import RunOptions, run_missions
 
     ms = [load_mission(p) for p in missions.values()]
@@ -83,7 +82,6 @@ def test_sim_missions_in_workers_write_the_same_report(missions, tmp_path):
         outcomes = run_missions(ms, RunOptions(out=str(out), plots=False, quiet=True, report=True, workers=workers))
         got[workers] = ((out / "report.md").read_text().replace(str(out), "OUT"),
                         [physical(o.metrics) for o in outcomes], [o.out_dir.name for o in outcomes])
-        assert write_report  # the report of run_missions is this module's writer
     assert got[1] == got[2]
     assert got[1][2] == ["zv_short", "spin_short"]
     assert not any(math.isnan(v) for m in got[1][1] for v in m["final"].values())
