@@ -35,6 +35,9 @@ class RunOptions:
     from_here: bool = False      # hover-gs run --from-here: start wherever the sensors put the vehicle
     gamepad: str | None = None   # --gamepad /dev/input/eventN: a pilot stick for the manual law
     signing_key_file: str | None = None  # --signing-key FILE: sign everything, require signed frames
+    # hover-gs sweep: (mission, trace rows) -> dict of study figures, kept in metrics.json under "figures"
+    row_figures: object = None
+    workers: int | None = None   # sim: lockstep missions in this many worker processes (None: one per core)
 
 
 @dataclass
@@ -122,20 +125,27 @@ def run_missions(missions, opts: RunOptions) -> list[Outcome]:
     check_urls(opts)
     outcomes = []
     report_dir = None
-    plotter = None
-    if opts.plots:
-        from ..plot_worker import PlotWorker
+    todo = [(mission, output_dir(opts, mission, len(missions))) for mission in (apply_overrides(m, opts)
+                                                                               for m in missions)]
+    from ..sweep.engine import pool_workers, run_missions_in_pool
 
-        plotter = PlotWorker(start_now=not (opts.realtime or opts.link_url))
-    try:
-        for m in missions:
-            mission = apply_overrides(m, opts)
-            out = output_dir(opts, mission, len(missions))
-            outcomes.append(run_one(mission, out, opts, plotter))
-            report_dir = out.parent if len(missions) > 1 else out
-    finally:
-        if plotter is not None:
-            plotter.finish()
+    workers = pool_workers(opts, len(todo))
+    if workers > 1:   # lockstep runs in the sweep engine's worker processes (issue 16), reported in order
+        outcomes = run_missions_in_pool(todo, opts, workers)
+    else:             # one after the other; the plots of each drawn in a worker while the next one flies
+        plotter = None
+        if opts.plots and todo:
+            from ..plot_worker import PlotWorker
+
+            plotter = PlotWorker(start_now=not (opts.realtime or opts.link_url))
+        try:
+            for mission, out in todo:
+                outcomes.append(run_one(mission, out, opts, plotter))
+        finally:
+            if plotter is not None:
+                plotter.finish()
+    if todo:
+        report_dir = todo[-1][1].parent if len(missions) > 1 else todo[-1][1]
     if opts.report:
         from ..report import write_report
 
@@ -278,6 +288,8 @@ def _run_one(mission, out: Path, opts: RunOptions, plotter=None) -> Outcome:
     metrics = metrics_mod.compute(trace, mission, ideal_rows if ideal_rows is not rows else None)
     if result is not None and result.extra.get("real_time_factor"):
         metrics["real_time_factor"] = round(result.extra["real_time_factor"], 1)
+    if opts.row_figures is not None and rows is not None:
+        metrics["figures"] = opts.row_figures(mission, rows)
     metrics["wall_time_s"] = round(time.perf_counter() - wall0, 3)
     write_atomic(out / "metrics.json", json.dumps(metrics, indent=2, default=_json_default) + "\n")
     if opts.plots:
