@@ -61,8 +61,9 @@ def run(seconds: float, spec: dict, sensors: bool = True) -> tuple[float, int, i
     return seconds / wall, n["imu"], n["cricket"]
 
 
-def sim_cpu(mission: Path, out: Path, *extra: str) -> tuple[float, float]:
-    """(CPU s of the ``hover-gs sim`` process itself, CPU s of its children) for one run."""
+def sim_cpu(mission: Path, out: Path, *extra: str) -> tuple[float, float, float]:
+    """(CPU s of the ``hover-gs sim`` process itself up to its exit call, CPU s of its children, CPU s of the
+    whole command as its parent sees it: everything, interpreter shutdown included) for one run."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     probe = ("import resource, sys\n"
              "sys.argv = ['hover-gs'] + sys.argv[1:]\n"
@@ -78,7 +79,7 @@ def sim_cpu(mission: Path, out: Path, *extra: str) -> tuple[float, float]:
     own, children = (float(v) for v in re.search(r"CPU (\S+) (\S+)", r.stderr).groups())
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     total = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
-    return own, max(children, total - own)
+    return own, children, total
 
 
 def whole_mission() -> None:
@@ -90,11 +91,11 @@ def whole_mission() -> None:
             paths[d] = work / f"default_{d}s.toml"
             paths[d].write_text(re.sub(r"(?m)^duration = .*$", f"duration = {float(d)!r}", text))
         sim_cpu(paths[1], work / "warm", "--no-plots")          # the dialect's cache file, once
-        cpu = {d: sum(sim_cpu(paths[d], work / f"o{d}", "--no-plots")) for d in (1, 10, 70)}
+        cpu = {d: sim_cpu(paths[d], work / f"o{d}", "--no-plots")[2] for d in (1, 10, 70)}
         per_s = (cpu[70] - cpu[10]) / 60.0
         startup = cpu[1] - per_s
-        whole = 20.0 / sum(sim_cpu(paths[20], work / "o20n", "--no-plots"))
-        own_p, child_p = sim_cpu(paths[20], work / "o20p")
+        whole = 20.0 / sim_cpu(paths[20], work / "o20n", "--no-plots")[2]
+        own_p, child_p, _ = sim_cpu(paths[20], work / "o20p")
         own_n = sim_cpu(paths[20], work / "o20n2", "--no-plots")[0]
     print()
     print("whole mission, hover-gs sim of the default mission (CPU s of the command and its children)")

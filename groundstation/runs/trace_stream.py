@@ -22,6 +22,10 @@ import numpy as np
 
 TRUTH_KEYS = ("x", "y", "theta", "vx", "vy", "omega", "fx_true", "fy_true")
 MAX_PENDING_ROWS = 250   # 5 s of controller steps: a truth stream that stalls longer leaves rows without truth
+# 10 s of the 50 Hz truth stream: while no row waits (the control loop has stopped stepping, e.g. the link is
+# lost while the simulator's truth channel still flows) the samples no longer pile up; a row that arrives more
+# than this behind the newest truth goes without truth
+MAX_IDLE_TRUTH_SAMPLES = 500
 _PERIOD = 2.0 * math.pi
 
 
@@ -46,15 +50,18 @@ class TruthJoin:
     Feed ``start(t0)`` (the mission's time origin on the clock), ``step(StepRow)`` and ``truth(sample)`` with
     samples ``(t_vehicle, x, y, theta, vx, vy, omega, fx, fy)`` in any interleaving; ``finish()`` emits what
     is still held.  A step at mission time ``t`` happened at vehicle time ``t0 + t + offset``.
+    ``max_idle_truth``: how many samples are kept while no row waits (None: all; the batch form).
     ``expect_truth=False`` (a real vehicle: no truth channel) emits each row at once.  Truth samples that arrive
     older than the newest one are dropped (counted in ``out_of_order``)."""
 
     def __init__(self, emit: Callable[[dict], None], *, offset: float = 0.0, expect_truth: bool = True,
-                 max_pending: int | None = MAX_PENDING_ROWS) -> None:
+                 max_pending: int | None = MAX_PENDING_ROWS,
+                 max_idle_truth: int | None = MAX_IDLE_TRUTH_SAMPLES) -> None:
         self.emit = emit
         self.offset = float(offset)
         self.expect_truth = expect_truth
         self.max_pending = max_pending
+        self.max_idle_truth = max_idle_truth
         self.t0 = 0.0
         self.out_of_order = 0
         self._pending: deque = deque()    # (tv, row dict)
@@ -81,6 +88,10 @@ class TruthJoin:
         self._tt.append(t)
         self._vals.append(vals)
         self._drain()
+        cap = self.max_idle_truth
+        if cap is not None and not self._pending and len(self._tt) > cap:
+            del self._tt[:-cap]
+            del self._vals[:-cap]
 
     def step(self, r) -> None:
         d = step_row_dict(r)
@@ -189,7 +200,7 @@ def attach_truth(rows, truth, t0: float, offset: float = 0.0) -> list[dict]:
     ``truth`` holds (t_vehicle, x, y, theta, vx, vy, omega, fx, fy) samples; a step at mission time ``t``
     happened at vehicle time ``t0 + t + offset``.  Heading is unwrapped before interpolating."""
     out: list[dict] = []
-    join = TruthJoin(out.append, offset=offset, expect_truth=bool(truth), max_pending=None)
+    join = TruthJoin(out.append, offset=offset, expect_truth=bool(truth), max_pending=None, max_idle_truth=None)
     join.start(t0)
     for s in sorted(truth):
         join.truth(s)

@@ -107,6 +107,28 @@ def test_a_stalled_truth_stream_does_not_hold_rows_forever():
     assert len(out) == 200
 
 
+def test_truth_does_not_pile_up_while_the_control_loop_is_stopped():
+    """The link is lost: the loop makes no rows while the simulator's truth channel still flows.  The join
+    keeps a bounded tail of the truth, and a row after the gap still gets its interpolated truth."""
+    from groundstation.runs.trace_stream import MAX_IDLE_TRUTH_SAMPLES
+
+    out = []
+    join = TruthJoin(out.append)
+    join.start(0.0)
+    join.step(step(0.02))
+    held = []
+    for k in range(3000):                                  # 60 s of truth, no row
+        t = 0.02 * k
+        join.truth((t, t, 2 * t, 0.1, 3, 4, 5, 6, 7))
+        held.append(len(join._tt))
+    assert max(held) <= MAX_IDLE_TRUTH_SAMPLES + 1
+    join.step(step(59.5 + 0.007))                          # the loop is back
+    join.truth((60.0, 60.0, 120.0, 0.1, 3, 4, 5, 6, 7))
+    join.finish()
+    assert len(out) == 2 and out[0]["x"] == pytest.approx(0.02)
+    assert out[1]["x"] == pytest.approx(59.507) and out[1]["y"] == pytest.approx(2 * 59.507)
+
+
 def test_no_truth_channel_emits_each_row_at_once(tmp_path):
     s = TraceStream(tmp_path / "trace.csv", keep_rows=False, expect_truth=False)
     s.start(0.0)
