@@ -5,11 +5,12 @@ Not a test: ``python benchmarks/bench_sweep.py [--mission zero_velocity] [--set 
 
 The same grid is flown three (or four) times, each as the whole command a user runs (a ``hover-gs sweep``
 subprocess, start-up, forkserver and worker imports included): ``--workers 1``, ``--workers 2``, and
-``--cluster`` on a ``distributed.LocalCluster`` of 2 worker processes that this script starts (cold: its workers
-import the flight code on their first task, as a fresh cluster's would).  It prints each wall time, the speed-up
+``--cluster`` on a ``distributed.LocalCluster`` of 2 worker processes that this script starts.  It prints each wall time, the speed-up
 against one worker (the goal: >= 1.8x for 2 workers on two cores), the runs per second, and checks that the three
 sweep.csv files agree but for the timing columns (the runs are deterministic).  The machine's load average is
-printed beside: other work on a shared machine takes cores from the workers.
+printed beside: other work on a shared machine takes cores from the workers; ``--repeat N`` interleaves N rounds
+and prints each row's best wall time beside all of them.  The cluster is started once, before the first round
+(its workers import the flight code on their first task: cold in round 1, warm after).
 """
 from __future__ import annotations
 
@@ -58,34 +59,48 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default="1-4")
     ap.add_argument("--cluster-workers", type=int, default=2)
     ap.add_argument("--no-cluster", action="store_true", help="skip the Dask row")
+    ap.add_argument("--repeat", type=int, default=1, help="interleaved repetitions; each row's best wall "
+                    "(the least disturbed by other work on a shared machine) and all of them are printed")
     a = ap.parse_args(argv)
     a.sets = a.sets or ["k1=1,2,4", "k2=2.5,10", "duration=10"]
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    results = {}
+    walls: dict = {}
+    outs: dict = {}
     with tempfile.TemporaryDirectory(prefix="bench-sweep-") as tmp:
         tmp = Path(tmp)
         load0 = os.getloadavg()
-        for w in (1, 2):
-            results[f"{w} worker{'s' if w > 1 else ''}"] = (timed(sweep_cmd(a, tmp / f"w{w}", "--workers", str(w)),
-                                                                  env), tmp / f"w{w}")
+        cluster = None
         if not a.no_cluster:
             import distributed
 
-            with distributed.LocalCluster(n_workers=a.cluster_workers, threads_per_worker=1, processes=True,
-                                          dashboard_address=None, host="127.0.0.1") as cluster:
-                out = tmp / "dask"
-                results[f"Dask LocalCluster ({a.cluster_workers} workers)"] = (
-                    timed(sweep_cmd(a, out, "--cluster", cluster.scheduler_address), env), out)
+            cluster = distributed.LocalCluster(n_workers=a.cluster_workers, threads_per_worker=1, processes=True,
+                                               dashboard_address=None, host="127.0.0.1")
+        try:
+            for rep in range(a.repeat):         # interleaved: a burst of other work hits every row alike
+                for w in (1, 2):
+                    key = f"{w} worker{'s' if w > 1 else ''}"
+                    outs[key] = tmp / f"w{w}-{rep}"
+                    walls.setdefault(key, []).append(timed(sweep_cmd(a, outs[key], "--workers", str(w)), env))
+                if cluster is not None:
+                    key = f"Dask LocalCluster ({a.cluster_workers} workers)"
+                    outs[key] = tmp / f"dask-{rep}"
+                    walls.setdefault(key, []).append(
+                        timed(sweep_cmd(a, outs[key], "--cluster", cluster.scheduler_address), env))
+        finally:
+            if cluster is not None:
+                cluster.close()
         load1 = os.getloadavg()
-        base_rows = rows(results["1 worker"][1])
+        base_rows = rows(outs["1 worker"])
         n = len(base_rows)
-        same = {k: rows(out) == base_rows for k, (_, out) in results.items()}
-    base = results["1 worker"][0]
+        same = {k: rows(out) == base_rows for k, out in outs.items()}
+    base = min(walls["1 worker"])
     print(f"grid: {a.mission} {' '.join('--set ' + s for s in a.sets)} --seeds {a.seeds}: {n} lockstep runs; "
           f"{os.cpu_count()} cores, load average {load0[0]:.2f} before, {load1[0]:.2f} after")
-    print(f"{'engine':34s} {'wall s':>8s} {'speed-up':>9s} {'runs/s':>7s}  same rows as 1 worker")
-    for k, (wall, _) in results.items():
-        print(f"{k:34s} {wall:8.1f} {base / wall:8.2f}x {n / wall:7.2f}  {'yes' if same[k] else 'NO'}")
+    print(f"{'engine':34s} {'wall s':>8s} {'speed-up':>9s} {'runs/s':>7s}  same rows as 1 worker  (every wall s)")
+    for k, ws in walls.items():
+        wall = min(ws)
+        print(f"{k:34s} {wall:8.1f} {base / wall:8.2f}x {n / wall:7.2f}  {'yes' if same[k] else 'NO':21s} "
+              f"({', '.join(f'{x:.1f}' for x in ws)})")
     return 0 if all(same.values()) else 1
 
 
