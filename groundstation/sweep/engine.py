@@ -89,9 +89,16 @@ def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+# One BLAS/OpenMP thread per worker process (as Dask's nannies set): the filters' small matrices gain nothing from
+# threads, and N workers x N BLAS threads oversubscribe the cores.  Set for the forkserver before it imports numpy.
+SINGLE_THREAD_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
 def _context():
     import multiprocessing as mp
 
+    for k, v in SINGLE_THREAD_ENV.items():
+        os.environ.setdefault(k, v)       # the forkserver starts with this process's environment
     ctx = mp.get_context("forkserver")
     ctx.set_forkserver_preload(PRELOAD)
     return ctx
