@@ -48,13 +48,15 @@ class RecordFile:
 
     def flush(self) -> None:
         """Write the whole buffer (whole records) to the file."""
-        view = memoryview(self._buf)
         done = 0
         try:
-            while done < len(view):
-                done += os.write(self._fd, view[done:])
+            # every view released explicitly before the buffer shrinks: a view kept alive by anything else
+            # (a debugger, a profiler walking gc.get_objects()) would make the resize raise BufferError
+            with memoryview(self._buf) as view:
+                while done < len(view):
+                    with view[done:] as rest:
+                        done += os.write(self._fd, rest)
         finally:
-            view.release()
             del self._buf[:done]
         self._last_flush = time.monotonic()
 
