@@ -33,6 +33,7 @@ sys.path.insert(0, str(REPO))
 
 from groundstation.ins import bench  # noqa: E402
 from groundstation.ins.equations import rotate_body_to_room, wrap_angle  # noqa: E402
+from groundstation.mavlink_codec import INS_MESSAGES, feed_ins  # noqa: E402
 
 TIMINGS = ("umd-slots", "mit-stock")
 
@@ -155,21 +156,13 @@ def flight_run(timing: str, seed: int, mission_name: str) -> dict:
     def on_raw(t, buf, link):
         for msg in parser.parse_buffer(buf) or ():
             kind = msg.get_type()
-            if kind == "HIGHRES_IMU":
-                mag = (msg.xmag, msg.ymag, msg.zmag) if msg.fields_updated & 0x1C0 else None
+            if kind in INS_MESSAGES:
+                if kind == "HOVER_CRICKET_FIX" and msg.valid:
+                    fixes.append((msg.unit_id, msg.time_usec * 1e-6, msg.x, msg.y))
                 for e in (est, ekf):
-                    e.on_imu(msg.time_usec * 1e-6, (msg.xacc, msg.yacc, msg.zacc), (msg.xgyro, msg.ygyro, msg.zgyro),
-                             mag)
-                ekf_pos.append(ekf.estimate())
-            elif kind == "HOVER_CRICKET_FIX" and msg.valid:
-                fixes.append((msg.unit_id, msg.time_usec * 1e-6, msg.x, msg.y))
-                for e in (est, ekf):
-                    e.on_cricket_fix(msg.unit_id, msg.time_usec * 1e-6, msg.x, msg.y, msg.z)
-            elif kind == "HOVER_CRICKET_RANGES":
-                n = msg.count
-                for e in (est, ekf):
-                    e.on_cricket_ranges(msg.unit_id, msg.time_usec * 1e-6, tuple(msg.beacon_id[:n]),
-                                        tuple(msg.range_m[:n]))
+                    feed_ins(e, msg, kind)
+                if kind == "HIGHRES_IMU":
+                    ekf_pos.append(ekf.estimate())
             elif kind == "HOVER_SIM_TRUTH":
                 truth.append((msg.time_usec * 1e-6, msg.x, msg.y, msg.theta))
 

@@ -18,20 +18,12 @@ from dataclasses import dataclass
 from typing import Callable
 
 from links.endpoint import MavEndpoint
+from links.mavlink_constants import GCS_COMPID, GCS_SYSID
 
-from .telemetry.estimate_messages import estimate_messages
+from .mavlink_codec import INS_MESSAGES, estimate_messages, feed_ins, hover_control_message, statustext_messages
+from .telemetry.tlog import LINK_MAIN, LINK_TRUTH, mission_statustext
 
 CONTROL_PERIOD_S = 0.020
-FLOAT32_MAX = 3.4028234663852886e38
-
-
-def _float32(v: float) -> float:
-    """A law's force as a MAVLink float field can carry it (a diverged estimate can ask for more than
-    float32 holds; NaN stays NaN): logging never raises."""
-    return v if not (v > FLOAT32_MAX or v < -FLOAT32_MAX) else math.copysign(FLOAT32_MAX, v)
-GCS_SYSID = 255
-GCS_COMPID = 190
-LINK_MAIN, LINK_TRUTH = 0, 1  # tlog link numbers (low timestamp bits, as MAVProxy)
 
 
 @dataclass
@@ -152,7 +144,7 @@ class Autopilot:
         self.steps = 0
         self.late_steps = 0             # steps that ran more than half a period after their slot
         self.worst_lateness = 0.0
-        self.room_origin = None  # a telemetry.estimate_messages.RoomOrigin: GLOBAL_POSITION_INT in the tlog
+        self.room_origin = None  # a telemetry.room_origin.RoomOrigin: GLOBAL_POSITION_INT in the tlog
         endpoint.on_message(self._on_message)
         if truth_endpoint is not None:
             truth_endpoint.on_message(self._on_truth)
@@ -165,8 +157,6 @@ class Autopilot:
         self._timer = self.clock.call_every(CONTROL_PERIOD_S, self._step, start=self._t0 + CONTROL_PERIOD_S)
         if self.on_raw is not None and self.mission_name:
             # "hover-gs mission NAME" marks the mission's time origin in the tlog (hover-gs replay)
-            from .telemetry.tlog import mission_statustext
-
             self._log_local(mission_statustext(self.ep.mav, self.mission_name))
 
     def stop(self) -> None:
@@ -190,23 +180,14 @@ class Autopilot:
         if self.on_raw is not None:
             self.on_raw(t_rx, bytes(msg.get_msgbuf()), LINK_MAIN)
         mtype = msg.get_type()
-        if self._t0 is None and mtype in ("HIGHRES_IMU", "HOVER_CRICKET_FIX", "HOVER_CRICKET_RANGES"):
-            return  # the INS starts with the mission (aligned to its [initial] state), not with the link
-        if mtype == "HIGHRES_IMU":
-            self.imu_count += 1
-            mag = (msg.xmag, msg.ymag, msg.zmag) if (msg.fields_updated & 0x1C0) else None
-            self.estimator.on_imu(
-                msg.time_usec * 1e-6, (msg.xacc, msg.yacc, msg.zacc), (msg.xgyro, msg.ygyro, msg.zgyro), mag
-            )
-        elif mtype == "HOVER_CRICKET_FIX":
-            self.cricket_count += 1
-            if msg.valid:
-                self.estimator.on_cricket_fix(msg.unit_id, msg.time_usec * 1e-6, msg.x, msg.y, msg.z)
-        elif mtype == "HOVER_CRICKET_RANGES":
-            n = msg.count
-            self.estimator.on_cricket_ranges(
-                msg.unit_id, msg.time_usec * 1e-6, tuple(msg.beacon_id[:n]), tuple(msg.range_m[:n])
-            )
+        if mtype in INS_MESSAGES:
+            if self._t0 is None:
+                return  # the INS starts with the mission (aligned to its [initial] state), not with the link
+            feed_ins(self.estimator, msg, mtype)
+            if mtype == "HIGHRES_IMU":
+                self.imu_count += 1
+            elif mtype == "HOVER_CRICKET_FIX":
+                self.cricket_count += 1
         elif mtype == "HOVER_ACTUATOR_STATUS":
             self.status = msg
         elif mtype == "HOVER_LINK_STATUS":
@@ -276,7 +257,7 @@ class Autopilot:
         if self.row_sink is not None:
             self.row_sink.step(self.rows[-1])
         # Ground-station telemetry for the tlog and forwards, not for the uplink: the law's forces and the
-        # estimate it used (telemetry/estimate_messages.py: ATTITUDE, LOCAL_POSITION_NED, GLOBAL_POSITION_INT).
+        # estimate it used (mavlink_codec.py: ATTITUDE, LOCAL_POSITION_NED, GLOBAL_POSITION_INT).
         if self.on_raw is not None:
             mav = self.ep.mav
             t_us = int(now * 1e6)
@@ -285,24 +266,19 @@ class Autopilot:
             for m in estimate_messages(mav, int(now * 1e3), est.x, est.y, est.theta, est.vx, est.vy, est.omega,
                                        self.room_origin):
                 self._log_local(m)
-            self._log_local(mav.hover_control_encode(t_us, int(getattr(out, "law_id", 0)), phase & 0xFF,
-                                                     *(_float32(v) for v in (out.fx, out.fy, cmd.fx_applied,
-                                                                             cmd.fy_applied))))
+            self._log_local(hover_control_message(mav, t_us, getattr(out, "law_id", 0), phase, out.fx, out.fy,
+                                                  cmd.fx_applied, cmd.fy_applied))
 
     def log_statustext(self, text: str, severity: int = 4) -> None:
         """A ground-station event into the tlog as STATUSTEXT (sysid 255; chunked over 50 bytes)."""
         if self.on_raw is None:
             return
-        raw = text.encode("utf-8", errors="replace")
-        if len(raw) <= 50:
-            self._log_local(self.ep.mav.statustext_encode(severity, raw, 0, 0))
-            return
-        self._text_id = getattr(self, "_text_id", 0) % 65535 + 1
-        chunks = [raw[i:i + 50] for i in range(0, len(raw), 50)]
-        if len(chunks[-1]) == 50:
-            chunks.append(b"")
-        for k, chunk in enumerate(chunks):
-            self._log_local(self.ep.mav.statustext_encode(severity, chunk, self._text_id, k))
+        text_id = getattr(self, "_text_id", 0) % 65535 + 1
+        msgs = statustext_messages(self.ep.mav, text, severity, text_id)
+        if len(msgs) > 1:   # a chunked text took the id
+            self._text_id = text_id
+        for m in msgs:
+            self._log_local(m)
 
     def _log_local(self, msg) -> None:
         """Log a ground-station message that is not sent up the link (own sequence numbers, sysid 255)."""

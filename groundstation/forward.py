@@ -1,7 +1,7 @@
 """``--forward URL`` (MAVProxy's ``--out``), both ways.
 
 Down, to every forward client: the vehicle's stream as received, the ground station's own HEARTBEAT, and its
-estimate (telemetry/estimate_messages.py: ATTITUDE, LOCAL_POSITION_NED, GLOBAL_POSITION_INT with the room
+estimate (mavlink_codec.py: ATTITUDE, LOCAL_POSITION_NED, GLOBAL_POSITION_INT with the room
 origin) sent as coming from the vehicle's system id with component 191 (MAV_COMP_ID_ONBOARD_COMPUTER, the
 convention for a companion estimator), so a ground control station shows them on the vehicle.
 
@@ -28,11 +28,11 @@ Up, what a client sends is routed by :func:`client_route`, never around the grou
 """
 from __future__ import annotations
 
+from links.mavlink_constants import ESTIMATOR_COMPID, GCS_COMPID, GCS_SYSID
 from links.mavlink_dialect import dialect
 
-from .telemetry.estimate_messages import estimate_messages
+from .mavlink_codec import estimate_messages
 
-ESTIMATOR_COMPID = 191
 AUTOPILOT_COMPID = 1
 ESTIMATE_PERIOD_S = 0.1
 
@@ -87,7 +87,7 @@ class Forwarder:
         self.pilot = pilot              # a groundstation.pilot.PilotInput, or None (pilot messages dropped)
         self.vehicle_sysid = vehicle_sysid
         mod = dialect()
-        self._gcs = mod.MAVLink(None, srcSystem=255, srcComponent=190)
+        self._gcs = mod.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
         self._est = mod.MAVLink(None, srcSystem=vehicle_sysid, srcComponent=ESTIMATOR_COMPID)
         self._veh = mod.MAVLink(None, srcSystem=vehicle_sysid, srcComponent=AUTOPILOT_COMPID)
         self._relay = {}                # (sysid, compid) -> packer for client frames relayed to the vehicle
@@ -229,7 +229,7 @@ def open_forwarder(clock, source_endpoint, urls, *, autopilot, vehicle_sysid: in
     outputs = []
     try:
         for u in urls:
-            outputs.append(open_endpoint(u, clock, role="gs", src_system=255, src_component=190,
+            outputs.append(open_endpoint(u, clock, role="gs", src_system=GCS_SYSID, src_component=GCS_COMPID,
                                          sysid=vehicle_sysid))
     except BaseException:
         for o in outputs:

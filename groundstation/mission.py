@@ -355,7 +355,7 @@ ROOM_NUMBER_KEYS = {"beacon_height_m": (0.0, 50.0), "temperature_c": (-40.0, 60.
 # [room] origin (its own table beside `file` or the layout keys; not part of the beacon layout the emulator reads):
 # latitude, longitude (degrees), altitude above mean sea level (m) of the room frame's origin and the true heading
 # of the room's x axis (degrees clockwise from north).  Default: 0, 0, 0, 0 (groundstation/telemetry/
-# estimate_messages.py DEFAULT_ROOM_ORIGIN).
+# room_origin.py DEFAULT_ROOM_ORIGIN).
 ROOM_ORIGIN_KEYS = {"lat_deg": (-90.0, 90.0), "lon_deg": (-180.0, 180.0), "alt_m": (-1000.0, 10000.0),
                     "x_heading_deg": (-360.0, 360.0)}
 ROOM_ORIGIN_DEFAULTS = {k: 0.0 for k in ROOM_ORIGIN_KEYS}

@@ -19,6 +19,7 @@ from __future__ import annotations
 from typing import Callable
 
 from links.clock import Timer
+from links.mavlink_constants import SESSION_TAG_MASK, session_of_ack_tag
 from links.mavlink_dialect import dialect
 
 from .errors import UserError
@@ -120,7 +121,7 @@ class VehicleSession:
             if msg.target_system in (0, self.ep.mav.srcSystem) and \
                     msg.target_component in (0, self.ep.mav.srcComponent):
                 if msg.command == M.MAV_CMD_HOVER_CONTROL_SESSION and \
-                        (msg.result_param2 >> 8) & 0x7FFFFF != self.session_id & 0x7FFFFF:
+                        session_of_ack_tag(msg.result_param2) != self.session_id & SESSION_TAG_MASK:
                     return      # the answer to another process with our system and component ids
                 self.acks[msg.command] = msg
                 if self.reopening:

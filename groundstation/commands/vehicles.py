@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import json
 
+from links.mavlink_constants import GCS_COMPID, GCS_SYSID
+
 
 def register(sub) -> None:
     p = sub.add_parser("vehicles", help="list the vehicle agents reachable on a link (zenoh liveliness, HEARTBEATs)")
@@ -48,7 +50,7 @@ def discover(url: str, wait_s: float, signing_key: bytes | None = None) -> list[
 
     m = dialect()
     clock = WallClock()
-    ep = open_endpoint(url, clock, role="gs", src_system=255, src_component=190, signing_key=signing_key,
+    ep = open_endpoint(url, clock, role="gs", src_system=GCS_SYSID, src_component=GCS_COMPID, signing_key=signing_key,
                        require_signing=signing_key is not None)
     found: dict[int, dict] = {}
     uids: dict[int, set] = {}

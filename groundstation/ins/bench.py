@@ -23,7 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
+from links.mavlink_constants import GCS_COMPID, GCS_SYSID
+
 from ..errors import UserError
+from ..mavlink_codec import feed_ins
 from . import make_estimator, params
 from .equations import rotate_body_to_room, wrap_angle
 from .fusion import extrapolate
@@ -171,7 +174,8 @@ class BenchRun:
         self.n_fix = 0
         self.n_ranges = 0
 
-    def imu(self, t, acc, gyro, mag) -> None:
+    # the INS interface (mavlink_codec.feed_ins hands the decoded stream here): every estimator gets each call
+    def on_imu(self, t, acc, gyro, mag) -> None:
         self.n_imu += 1
         self.events.append((0, (t, acc, gyro, mag)))
         pc = time.perf_counter
@@ -184,12 +188,12 @@ class BenchRun:
             tr.rows.append((e.theta, e.omega, e.vx_inertial, e.vy_inertial, e.x, e.y, *e.accel_bias))
             tr.acc.append((acc[0], acc[1]))
 
-    def fix(self, unit, t, x, y, z) -> None:
+    def on_cricket_fix(self, unit, t, x, y, z) -> None:
         self.n_fix += 1
         self.events.append((1, (unit, t, x, y, z)))
         self._measurement("on_cricket_fix", unit, t, x, y, z)
 
-    def ranges(self, unit, t, ids, rs) -> None:
+    def on_cricket_ranges(self, unit, t, ids, rs) -> None:
         self.n_ranges += 1
         self.events.append((2, (unit, t, ids, rs)))
         self._measurement("on_cricket_ranges", unit, t, ids, rs)
@@ -298,9 +302,6 @@ def p99_ms(v: list) -> float:
 
 
 # -- the run through the embedded vehicle ------------------------------------------------------------
-MAG_FIELDS = 0x1C0          # HIGHRES_IMU.fields_updated bits 6-8: xmag, ymag, zmag
-
-
 def _read_toml(path: Path) -> dict:
     import tomllib
 
@@ -339,20 +340,11 @@ def run_case(case: Case, *, seed: int = 0, link_profile: str | None = "f2m-links
     gs_end, veh_end = memory_pair("gs", "vehicle", shaper_ba=down)
     truth_gs, truth_veh = memory_pair("gs-truth", "vehicle-truth")
     run = BenchRun(case, bench_vehicle(vehicle), room, initial_for(case.scenario))
-    ep = MavEndpoint(gs_end, clock, src_system=255, src_component=190, name="bench")
-    tep = MavEndpoint(truth_gs, clock, src_system=255, src_component=190, name="bench-truth")
+    ep = MavEndpoint(gs_end, clock, src_system=GCS_SYSID, src_component=GCS_COMPID, name="bench")
+    tep = MavEndpoint(truth_gs, clock, src_system=GCS_SYSID, src_component=GCS_COMPID, name="bench-truth")
 
     def on_msg(msg, _t_rx):
-        kind = msg.get_type()
-        if kind == "HIGHRES_IMU":
-            mag = (msg.xmag, msg.ymag, msg.zmag) if msg.fields_updated & MAG_FIELDS else None
-            run.imu(msg.time_usec * 1e-6, (msg.xacc, msg.yacc, msg.zacc), (msg.xgyro, msg.ygyro, msg.zgyro), mag)
-        elif kind == "HOVER_CRICKET_FIX":
-            if msg.valid:
-                run.fix(msg.unit_id, msg.time_usec * 1e-6, msg.x, msg.y, msg.z)
-        elif kind == "HOVER_CRICKET_RANGES":
-            n = msg.count
-            run.ranges(msg.unit_id, msg.time_usec * 1e-6, tuple(msg.beacon_id[:n]), tuple(msg.range_m[:n]))
+        feed_ins(run, msg, msg.get_type())
 
     def on_truth(msg, _t_rx):
         if msg.get_type() == "HOVER_SIM_TRUTH":
@@ -362,7 +354,7 @@ def run_case(case: Case, *, seed: int = 0, link_profile: str | None = "f2m-links
     tep.on_message(on_truth)
     ep.start()
     tep.start()
-    spec = {"sysid": 1, "gcs_sysid": 255, "vehicle_file": str(VEHICLE_FILE),
+    spec = {"sysid": 1, "gcs_sysid": GCS_SYSID, "vehicle_file": str(VEHICLE_FILE),
             "vehicle_overrides": case.vehicle_overrides if imu_noise == "thesis" else {},
             "room": room, "initial": {}, "seed": int(seed), "fidelity": "real", "agent": {},
             "truth_transport": truth_veh, "scenario": dict(case.scenario, duration_s=case.duration_s)}

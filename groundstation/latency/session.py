@@ -8,13 +8,13 @@ from typing import Callable
 
 from links.clock import WallClock
 from links.endpoint import MavEndpoint
+from links.mavlink_constants import GCS_COMPID, GCS_SYSID
 from links.transport import memory_pair
 
 from groundstation.errors import UserError
 
 from .sweep import run_loop_until
 
-GCS_SYSID, GCS_COMPID = 255, 190  # docs/design.md (MAVProxy's convention)
 VEHICLE_FILE = Path(__file__).resolve().parents[2] / "missions" / "vehicles" / "hoverdemon.toml"
 
 

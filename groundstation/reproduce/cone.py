@@ -17,6 +17,8 @@ import math
 
 import numpy as np
 
+from links.mavlink_constants import GCS_COMPID, GCS_SYSID
+
 from ..ins.equations import cone_angle_ratio
 
 CEILING_M = 2.7048
@@ -54,7 +56,7 @@ def record_ranges(angle_deg: float, *, samples: int = SAMPLES, seed: int = 0) ->
     room = {"name": "table-5.2", "beacon_height_m": CEILING_M, "beacons": [[0.0, 0.0]]}
     clock = VirtualClock()
     gs, veh = memory_pair("gs", "vehicle")
-    ep = MavEndpoint(gs, clock, src_system=255, src_component=190, name="cone")
+    ep = MavEndpoint(gs, clock, src_system=GCS_SYSID, src_component=GCS_COMPID, name="cone")
     got: list[float] = []
 
     def on_msg(msg, _t):

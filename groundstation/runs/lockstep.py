@@ -11,9 +11,9 @@ from dataclasses import dataclass, field
 
 from links.clock import VirtualClock
 from links.endpoint import MavEndpoint
+from links.mavlink_constants import GCS_COMPID, GCS_SYSID
 from links.transport import memory_pair
 
-from ..autopilot import GCS_COMPID, GCS_SYSID
 from ..forward import open_forwarder
 from .embedded import load_embedded_vehicle
 from ..vehicle_session import VehicleSession, lockstep_session_id

@@ -19,8 +19,8 @@ import time
 from pathlib import Path
 
 from links.clock import WallClock
+from links.mavlink_constants import GCS_COMPID, GCS_SYSID
 
-from ..autopilot import GCS_COMPID, GCS_SYSID
 from ..errors import UserError
 from ..forward import open_forwarder
 from ..pilot import pilot_for_autopilot

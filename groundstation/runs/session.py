@@ -95,7 +95,7 @@ def build_session(
         session_id=session_id,
         row_sink=row_sink,
     )
-    from ..telemetry.estimate_messages import RoomOrigin
+    from ..telemetry.room_origin import RoomOrigin
 
     autopilot.room_origin = RoomOrigin.from_table(getattr(mission, "room_origin", None))
     return Session(autopilot, estimator, allocator, executive, latency_monitor)

@@ -25,11 +25,11 @@ from collections import Counter, defaultdict
 
 import numpy as np
 
+from links.mavlink_constants import ESTIMATOR_COMPID, GCS_SYSID
+
 from .tlog import parse_mission_text, read_tlog
 from .trace import TraceRecorder
 
-GCS_SYSID = 255
-ESTIMATOR_COMPID = 191   # MAV_COMP_ID_ONBOARD_COMPUTER: the GS's estimates as --forward sends them
 CONTROL_PERIOD_S = 0.020
 
 

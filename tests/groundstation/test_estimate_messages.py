@@ -1,4 +1,4 @@
-"""The estimate as ATTITUDE / LOCAL_POSITION_NED / GLOBAL_POSITION_INT (groundstation/telemetry/estimate_messages.py).
+"""The estimate as ATTITUDE / LOCAL_POSITION_NED / GLOBAL_POSITION_INT (groundstation/mavlink_codec.py, groundstation/telemetry/room_origin.py).
 
 The flat-earth room -> latitude/longitude is checked against geographiclib's geodesic direct problem on WGS-84
 (Karney's algorithm, an independent implementation): a point at distance s and azimuth az from the origin."""
@@ -9,7 +9,8 @@ from geographiclib.geodesic import Geodesic
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from groundstation.telemetry.estimate_messages import RoomOrigin, estimate_messages, room_to_geodetic
+from groundstation.mavlink_codec import estimate_messages
+from groundstation.telemetry.room_origin import RoomOrigin, room_to_geodetic
 from links.mavlink_dialect import dialect
 
 

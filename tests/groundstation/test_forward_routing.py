@@ -120,7 +120,7 @@ def test_manual_control_from_a_client_drives_the_manual_law():
 
 
 def test_home_position_is_the_room_origin(rig):
-    from groundstation.telemetry.estimate_messages import RoomOrigin
+    from groundstation.telemetry.room_origin import RoomOrigin
 
     rig.ap.room_origin = RoomOrigin(38.99, -76.94, 20.0, 30.0)
     c = rig.cli.mav
@@ -146,7 +146,7 @@ def test_routes_table():
 def test_tlog_and_forward_carry_the_same_global_position():
     """The tlog's GLOBAL_POSITION_INT (the autopilot's step) and the forward's (10 Hz) come from the one encoder:
     both decode to the flat-earth position of the estimate they carry (mission [room.origin] defaults: 0, 0)."""
-    from groundstation.telemetry.estimate_messages import RoomOrigin, room_to_geodetic
+    from groundstation.telemetry.room_origin import RoomOrigin, room_to_geodetic
     from links.mavlink_dialect import dialect
 
     rig = Rig()

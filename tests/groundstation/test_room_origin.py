@@ -5,7 +5,7 @@ from hypothesis import strategies as st
 
 from groundstation.errors import MissionError
 from groundstation.mission import ROOM_ORIGIN_DEFAULTS, ROOM_ORIGIN_KEYS, load_mission
-from groundstation.telemetry.estimate_messages import DEFAULT_ROOM_ORIGIN, RoomOrigin
+from groundstation.telemetry.room_origin import DEFAULT_ROOM_ORIGIN, RoomOrigin
 
 BASE = '''name = "o"
 duration = 1.0

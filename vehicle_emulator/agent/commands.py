@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from importlib import metadata
 from typing import Callable
 
+from links.mavlink_constants import session_ack_tag
 from links.mavlink_dialect import dialect
 
 from . import authority as auth
@@ -199,7 +200,7 @@ class CommandSide:
                 self.say(SEVERITY_WARNING, text)
         else:
             return self._deny(M.HOVER_REFUSAL_BAD_VALUE, f"control session: unknown action {p[0]!r}")
-        tagged = (session & 0x7FFFFF) << 8 | code     # whose answer this is (dialect: the command's ACK)
+        tagged = session_ack_tag(session, code)     # whose answer this is (dialect: the command's ACK)
         return (M.MAV_RESULT_ACCEPTED if code == auth.REFUSAL_NONE else M.MAV_RESULT_DENIED), tagged
 
     def _cmd_arm_disarm(self, msg, p):

@@ -28,6 +28,8 @@ import struct
 from dataclasses import dataclass
 from typing import Any, Callable
 
+from links.mavlink_constants import GCS_SYSID
+
 MAV_PARAM_TYPE_REAL32 = 9
 
 
@@ -57,7 +59,7 @@ class ParamDef:
 P = ParamDef
 PARAMS: tuple[ParamDef, ...] = (
     P("SYSID_THISMAV", "sysid", "int", 1, 1, 254, "", "this vehicle's MAVLink system id", read_only=True),
-    P("GCS_SYSID", "gcs_sysid", "int", 255, 1, 255, "",
+    P("GCS_SYSID", "gcs_sysid", "int", GCS_SYSID, 1, 255, "",
       "system id of the ground stations allowed to take control", disarmed_only=True),
     P("IMU_DECIM", "agent.imu_decimation", "int", 1, 1, 100, "samples",
       "send every n-th IMU sample as HIGHRES_IMU (downlink rate, thesis Fig. 5.4)"),

@@ -19,6 +19,7 @@ from typing import Callable
 
 from links.clock import Clock
 from links.endpoint import MavEndpoint
+from links.mavlink_constants import HIGHRES_IMU_ACCEL_GYRO, HIGHRES_IMU_MAG
 from links.mavlink_dialect import dialect
 
 from ..devices.interfaces import CricketReport, Devices, ImuSample
@@ -26,9 +27,6 @@ from .outputs import SEVERITY_WARNING
 from .probes import usec
 
 M = dialect()
-IMU_ACCEL_GYRO = (M.HIGHRES_IMU_UPDATED_XACC | M.HIGHRES_IMU_UPDATED_YACC | M.HIGHRES_IMU_UPDATED_ZACC
-                  | M.HIGHRES_IMU_UPDATED_XGYRO | M.HIGHRES_IMU_UPDATED_YGYRO | M.HIGHRES_IMU_UPDATED_ZGYRO)
-IMU_MAG = M.HIGHRES_IMU_UPDATED_XMAG | M.HIGHRES_IMU_UPDATED_YMAG | M.HIGHRES_IMU_UPDATED_ZMAG
 MODE_VALUE = {"MANUAL": M.HOVER_MODE_MANUAL, "HOLD": M.HOVER_MODE_HOLD, "AUTO": M.HOVER_MODE_AUTO}
 IMU_NOMINAL_PERIOD_S = 0.0065536      # 3DM-GX1 tick (thesis §5.4); the measured period replaces it
 # SYS_STATUS sensor bits: the Cricket positioning is an external positioning system (VISION_POSITION).
@@ -177,7 +175,7 @@ class Telemetry:
             return
         c.imu_sent += 1
         mag = s.mag or (0.0, 0.0, 0.0)
-        fields = IMU_ACCEL_GYRO | (IMU_MAG if s.mag is not None else 0)
+        fields = HIGHRES_IMU_ACCEL_GYRO | (HIGHRES_IMU_MAG if s.mag is not None else 0)
         self.ep.send(self.ep.mav.highres_imu_encode(
             usec(s.t_imu), s.accel[0], s.accel[1], s.accel[2], s.gyro[0], s.gyro[1], s.gyro[2],
             mag[0], mag[1], mag[2], 0.0, 0.0, 0.0, 0.0, fields, 0))

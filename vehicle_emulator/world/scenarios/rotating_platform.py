@@ -29,12 +29,14 @@ from __future__ import annotations
 
 import math
 
+from links.mavlink_constants import REFERENCE_UNIT_ID
+
 from ...devices.interfaces import CricketReport
 from ..room import Room
 from ..vehicle_truth import VehicleSpecError, VehicleTruth
 from ..emulated_world import PHYSICS_DT, EmulatedWorld
 
-PLATFORM_ENCODER_UNIT_ID = 255
+PLATFORM_ENCODER_UNIT_ID = REFERENCE_UNIT_ID   # the encoder is the reference position aid
 SCENARIO_KEYS = {"kind", "rate_dps", "profile", "square_amplitude_dps", "square_period_s", "transition_s",
                  "sine_amplitude_dps", "sine_freq_hz", "radius_m", "duration_s", "center",
                  "cricket_units_imu_frame", "encoder_period_s", "encoder_counts", "initial_angle_deg",

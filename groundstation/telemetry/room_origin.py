@@ -1,7 +1,7 @@
-"""The ground station's estimate as standard MAVLink messages: ATTITUDE, LOCAL_POSITION_NED, GLOBAL_POSITION_INT.
+"""Where the room is on Earth, and the room frame's estimate in the frames of the standard messages.
 
-One home for this encoding: the autopilot logs them to the tlog every controller step and ``--forward`` sends
-them to its clients (MAVProxy, QGroundControl, MAVSDK), both through :func:`estimate_messages`.
+The ground station's MAVLink codec (``groundstation/mavlink_codec.py``) encodes the estimate as ATTITUDE,
+LOCAL_POSITION_NED and GLOBAL_POSITION_INT with these conversions.
 
 Frames.  The room frame (x, y on the floor, z down, headings clockwise from x) is the *local* frame of
 ATTITUDE and LOCAL_POSITION_NED: room x is their "north", room y their "east", and the thesis's heading θ their
@@ -78,33 +78,3 @@ def room_to_geodetic(x: float, y: float, origin: RoomOrigin) -> tuple[float, flo
     lon = math.radians(origin.lon_deg) + de / (r_n * math.cos(lat0))
     lon_deg = (math.degrees(lon) + 180.0) % 360.0 - 180.0
     return math.degrees(lat), lon_deg
-
-
-def _int32(v: float) -> int:
-    return int(max(-2**31, min(2**31 - 1, round(v))))
-
-
-def _int16(v: float) -> int:
-    return int(max(-32768, min(32767, round(v))))
-
-
-def estimate_messages(mav, t_boot_ms: int, x: float, y: float, theta: float, vx: float, vy: float, omega: float,
-                      origin: RoomOrigin | None = None) -> list:
-    """The estimate (room position m, heading θ rad, body velocity m/s, yaw rate rad/s) as ATTITUDE,
-    LOCAL_POSITION_NED and, with a room ``origin``, GLOBAL_POSITION_INT, encoded with ``mav`` (a pymavlink
-    MAVLink object; the caller packs and sends them).  ``t_boot_ms`` is the ground station's clock in ms."""
-    t_ms = int(t_boot_ms) & 0xFFFFFFFF
-    vrx, vry = body_velocity_in_room(theta, vx, vy)
-    out = [
-        mav.attitude_encode(t_ms, 0.0, 0.0, theta, 0.0, 0.0, omega),
-        mav.local_position_ned_encode(t_ms, x, y, 0.0, vrx, vry, 0.0),
-    ]
-    if origin is not None:
-        psi0 = math.radians(origin.x_heading_deg)
-        lat, lon = room_to_geodetic(x, y, origin)
-        vn, ve = room_to_north_east(vrx, vry, psi0)
-        hdg_cdeg = int(round(math.degrees(theta + psi0) * 100.0)) % 36000
-        out.append(mav.global_position_int_encode(
-            t_ms, _int32(lat * 1e7), _int32(lon * 1e7), _int32(origin.alt_m * 1000.0), 0,
-            _int16(vn * 100.0), _int16(ve * 100.0), 0, hdg_cdeg))
-    return out
