@@ -1,12 +1,15 @@
 """The ground-station autopilot loop (thesis Fig. 5.1/5.2, the dSPACE side).
 
-One IMU sample's path through the ground station, all on the clock's loop:
+One IMU sample's path through the ground station, all on the clock's loop (docs/design.md draws it):
 
-1. ``_on_message`` gets HIGHRES_IMU from the endpoint and hands it to the INS at the sample's own time;
-   Cricket reports go to the INS stamped with their measurement time.
+1. ``_on_message`` gets HIGHRES_IMU from the endpoint and hands it to the INS through the codec
+   (``mavlink_codec.feed_ins``) at the sample's own time; Cricket reports go to the INS stamped with their
+   measurement time.
 2. Every controller period (20 ms, the servo/ESC frame) ``_step`` takes the INS estimate, optionally
    predicts it forward to the moment the command will act (delay compensation), runs the mission phase's
-   law, allocates the force to a servo pulse and an RPM, and sends HOVER_ACTUATOR_CMD.
+   law, allocates the force to a servo pulse and an RPM, sends HOVER_ACTUATOR_CMD and publishes what it did
+   (a :class:`ControlStep`) to its listeners: the trace rows (here), the tlog's records
+   (``telemetry/gs_records.py``), the forwarder and the console subscribe (PX4's uORB idea in miniature).
 
 The loop knows nothing of lockstep or realtime: it is given a clock and an endpoint.
 """
@@ -18,17 +21,40 @@ from dataclasses import dataclass
 from typing import Callable
 
 from links.endpoint import MavEndpoint
-from links.mavlink_constants import GCS_COMPID, GCS_SYSID
 
-from .mavlink_codec import INS_MESSAGES, estimate_messages, feed_ins, hover_control_message, statustext_messages
-from .telemetry.tlog import LINK_MAIN, LINK_TRUTH, mission_statustext
+from .control.state import State
+from .mavlink_codec import INS_MESSAGES, feed_ins
+from .telemetry.gs_records import GroundStationLog
+from .telemetry.tlog import LINK_MAIN, LINK_TRUTH
 
 CONTROL_PERIOD_S = 0.020
 
 
+@dataclass(frozen=True)
+class ControlStep:
+    """What one controller step did, as it publishes it: the clock time ``t_clock`` and mission time ``t`` (s),
+    the phase and its law's name, the INS estimate it took (``est``, a NavEstimate), whether the state was
+    predicted forward (delay compensation), the law's output (``out``: forces, law id, mode) and the
+    allocation (``cmd``: rudder pulse, RPM, forces applied)."""
+
+    t_clock: float
+    t: float
+    phase: int
+    law: str
+    est: object
+    predicted: bool
+    out: object
+    cmd: object
+
+
+def state_from_estimate(est) -> State:
+    """The control laws' state (control/state.py) of an INS estimate (ins/estimate.py): the same six numbers."""
+    return State(x=est.x, y=est.y, theta=est.theta, vx=est.vx, vy=est.vy, omega=est.omega)
+
+
 @dataclass
 class StepRow:
-    """What one controller step did (truth columns are filled in afterwards from HOVER_SIM_TRUTH)."""
+    """A control step as a trace row (truth columns are filled in afterwards from HOVER_SIM_TRUTH)."""
 
     t: float
     phase: int
@@ -48,6 +74,15 @@ class StepRow:
     thrust_rpm: float
     switches: int = 0
     predicted: bool = False
+
+    @classmethod
+    def of(cls, step: ControlStep) -> "StepRow":
+        est, out, cmd = step.est, step.out, step.cmd
+        return cls(t=step.t, phase=step.phase, law=step.law, mode=getattr(out, "mode", ""),
+                   est_x=est.x, est_y=est.y, est_theta=est.theta, est_vx=est.vx, est_vy=est.vy,
+                   est_omega=est.omega, fx_cmd=out.fx, fy_cmd=out.fy, fx_applied=cmd.fx_applied,
+                   fy_applied=cmd.fy_applied, rudder_pulse_us=cmd.rudder_pulse_us, thrust_rpm=cmd.thrust_rpm,
+                   switches=getattr(out, "switches", 0), predicted=step.predicted)
 
 
 class MissionExecutive:
@@ -97,7 +132,6 @@ class Autopilot:
         executive: MissionExecutive,
         estimator,
         allocator,
-        state_factory: Callable,
         target_system: int = 1,
         predictor=None,
         delay_model: Callable[[], tuple[float, float, float]] | None = None,
@@ -107,6 +141,7 @@ class Autopilot:
         mission_name: str | None = None,
         session_id: int = 0,
         row_sink=None,
+        room_origin=None,
     ) -> None:
         self.clock = clock
         self.ep = endpoint
@@ -114,7 +149,6 @@ class Autopilot:
         self.executive = executive
         self.estimator = estimator
         self.allocator = allocator
-        self.state_factory = state_factory
         self.target_system = target_system
         self.predictor = predictor
         # () -> (clock offset vehicle-minus-gs s, uplink delay s, actuator delay s)
@@ -123,8 +157,10 @@ class Autopilot:
         self.lift = lift
         self.mission_name = mission_name
         self.session_id = session_id   # the control session (vehicle_session.py) the commands belong to
-        # a second MAVLink packer for local (logged, not sent) messages: its own sequence numbers
-        self._log_mav = endpoint.mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
+        # the ground station's own records in the tlog (not sent): a listener of the steps, own packer
+        self.log = GroundStationLog(clock, on_raw, endpoint.mavlink) if on_raw is not None else None
+        self._listeners: list[Callable[[ControlStep], None]] = []
+        self.last_step: ControlStep | None = None
         # row_sink (runs/trace_stream.py) gets start(t0), step(StepRow), truth(sample) as they happen; then
         # rows and truth keep only the latest (console, forwarder): memory stays flat in a long run
         self.row_sink = row_sink
@@ -139,15 +175,42 @@ class Autopilot:
         self._seq = 0
         self._t0 = None
         self._timer = None
-        self.last_output = None
         self.supervisor = None          # groundstation.supervision.Supervisor: safe outputs on a stale estimate
         self.steps = 0
         self.late_steps = 0             # steps that ran more than half a period after their slot
         self.worst_lateness = 0.0
-        self.room_origin = None  # a telemetry.room_origin.RoomOrigin: GLOBAL_POSITION_INT in the tlog
+        self.room_origin = room_origin  # a telemetry.room_origin.RoomOrigin: GLOBAL_POSITION_INT in the tlog
+        self.subscribe(self._record_step)
+        if self.log is not None:
+            self.subscribe(self.log.on_step)
         endpoint.on_message(self._on_message)
         if truth_endpoint is not None:
             truth_endpoint.on_message(self._on_truth)
+
+    @property
+    def room_origin(self):
+        return self._room_origin
+
+    @room_origin.setter
+    def room_origin(self, origin) -> None:
+        self._room_origin = origin
+        if self.log is not None:
+            self.log.room_origin = origin
+
+    # -- listeners -----------------------------------------------------------------------------------
+    def subscribe(self, listener: Callable[[ControlStep], None]) -> None:
+        """Call ``listener(step)`` after every control step, in the order subscribed."""
+        self._listeners.append(listener)
+
+    def unsubscribe(self, listener: Callable[[ControlStep], None]) -> None:
+        if listener in self._listeners:
+            self._listeners.remove(listener)
+
+    def _record_step(self, step: ControlStep) -> None:
+        """The trace's listener: the step as a row, kept (or only the latest) and given to the row sink."""
+        self.rows.append(StepRow.of(step))
+        if self.row_sink is not None:
+            self.row_sink.step(self.rows[-1])
 
     # -- lifecycle -----------------------------------------------------------------------------------
     def start(self, t0: float | None = None) -> None:
@@ -155,9 +218,8 @@ class Autopilot:
         if self.row_sink is not None:
             self.row_sink.start(self._t0)
         self._timer = self.clock.call_every(CONTROL_PERIOD_S, self._step, start=self._t0 + CONTROL_PERIOD_S)
-        if self.on_raw is not None and self.mission_name:
-            # "hover-gs mission NAME" marks the mission's time origin in the tlog (hover-gs replay)
-            self._log_local(mission_statustext(self.ep.mav, self.mission_name))
+        if self.log is not None and self.mission_name:
+            self.log.mission_start(self.mission_name)
 
     def stop(self) -> None:
         if self._timer is not None:
@@ -228,7 +290,7 @@ class Autopilot:
             return
         phase, law_name, law = self.executive.law_at(t_mission)
         est = self.estimator.estimate()
-        state = self.state_factory(est)
+        state = state_from_estimate(est)
         predicted = False
         if self.predictor is not None and self.delay_model is not None:
             # Delay compensation: predict the estimate (taken at the IMU sample's time) through the believed
@@ -244,47 +306,17 @@ class Autopilot:
         self._send_command(cmd.rudder_pulse_us, cmd.thrust_rpm, lift=self.lift)
         if predicted:
             self.predictor.sent(t_act, cmd.rudder_pulse_us, cmd.thrust_rpm)
-        self.last_output = out
-        self.rows.append(
-            StepRow(
-                t=t_mission, phase=phase, law=law_name, mode=getattr(out, "mode", ""),
-                est_x=est.x, est_y=est.y, est_theta=est.theta, est_vx=est.vx, est_vy=est.vy,
-                est_omega=est.omega, fx_cmd=out.fx, fy_cmd=out.fy, fx_applied=cmd.fx_applied,
-                fy_applied=cmd.fy_applied, rudder_pulse_us=cmd.rudder_pulse_us, thrust_rpm=cmd.thrust_rpm,
-                switches=getattr(out, "switches", 0), predicted=predicted,
-            )
-        )
-        if self.row_sink is not None:
-            self.row_sink.step(self.rows[-1])
-        # Ground-station telemetry for the tlog and forwards, not for the uplink: the law's forces and the
-        # estimate it used (mavlink_codec.py: ATTITUDE, LOCAL_POSITION_NED, GLOBAL_POSITION_INT).
-        if self.on_raw is not None:
-            mav = self.ep.mav
-            t_us = int(now * 1e6)
-            # the estimate first, then the step it fed (hover-gs replay pairs each step with the estimate
-            # logged before it)
-            for m in estimate_messages(mav, int(now * 1e3), est.x, est.y, est.theta, est.vx, est.vy, est.omega,
-                                       self.room_origin):
-                self._log_local(m)
-            self._log_local(hover_control_message(mav, t_us, getattr(out, "law_id", 0), phase, out.fx, out.fy,
-                                                  cmd.fx_applied, cmd.fy_applied))
+        self._publish(ControlStep(now, t_mission, phase, law_name, est, predicted, out, cmd))
+
+    def _publish(self, step: ControlStep) -> None:
+        self.last_step = step
+        for listener in self._listeners:
+            listener(step)
 
     def log_statustext(self, text: str, severity: int = 4) -> None:
         """A ground-station event into the tlog as STATUSTEXT (sysid 255; chunked over 50 bytes)."""
-        if self.on_raw is None:
-            return
-        text_id = getattr(self, "_text_id", 0) % 65535 + 1
-        msgs = statustext_messages(self.ep.mav, text, severity, text_id)
-        if len(msgs) > 1:   # a chunked text took the id
-            self._text_id = text_id
-        for m in msgs:
-            self._log_local(m)
-
-    def _log_local(self, msg) -> None:
-        """Log a ground-station message that is not sent up the link (own sequence numbers, sysid 255)."""
-        buf = msg.pack(self._log_mav)
-        self._log_mav.seq = (self._log_mav.seq + 1) % 256
-        self.on_raw(self.clock.now(), bytes(buf), LINK_MAIN)
+        if self.log is not None:
+            self.log.statustext(text, severity)
 
     def _send_command(self, pulse_us: float, rpm: float, *, lift: bool) -> None:
         self._seq = (self._seq + 1) & 0xFFFF

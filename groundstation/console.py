@@ -43,27 +43,32 @@ class LiveConsole:
         self._keys_thread: threading.Thread | None = None
         self._stop_keys = threading.Event()
         self._saved_tty = None
+        self._step = None               # the autopilot's latest control step (a listener of its steps)
+        autopilot.subscribe(self._on_step)
         self.message = "q: stop   z: zero velocity" + ("   w/s a/d: stick   space: centre" if pilot_keys else "")
 
     # -- rendering -----------------------------------------------------------------------------------
+    def _on_step(self, step) -> None:
+        self._step = step
+
     def render(self) -> Table:
         ap = self.ap
-        row = ap.rows[-1] if ap.rows else None
+        step = self._step
         truth = ap.truth[-1] if ap.truth else None
-        t = Table(title=f"{self.title}   t = {row.t:6.2f} s" if row else self.title, expand=False)
+        t = Table(title=f"{self.title}   t = {step.t:6.2f} s" if step else self.title, expand=False)
         t.add_column("")
         for name in ("x m", "y m", "θ rad", "Vx m/s", "Vy m/s", "Ω rad/s"):
             t.add_column(name, justify="right")
         if truth:
             t.add_row("truth", *[_fmt(v) for v in truth[1:7]])
-        if row:
-            t.add_row("estimate", *[_fmt(v) for v in (row.est_x, row.est_y, row.est_theta, row.est_vx,
-                                                     row.est_vy, row.est_omega)])
+        if step:
+            e, out, cmd = step.est, step.out, step.cmd
+            t.add_row("estimate", *[_fmt(v) for v in (e.x, e.y, e.theta, e.vx, e.vy, e.omega)])
             t.add_row("", "", "", "", "", "", "")
-            t.add_row("law", f"{row.law}", f"phase {row.phase}", f"{row.mode}", "", "", "")
-            t.add_row("force N", f"Fx {_fmt(row.fx_cmd, 2)}", f"Fy {_fmt(row.fy_cmd, 2)}",
-                      f"applied {_fmt(row.fx_applied, 2)}", f"{_fmt(row.fy_applied, 2)}",
-                      f"{row.thrust_rpm:6.0f} rpm", f"{row.rudder_pulse_us:5.0f} us")
+            t.add_row("law", f"{step.law}", f"phase {step.phase}", f"{getattr(out, 'mode', '')}", "", "", "")
+            t.add_row("force N", f"Fx {_fmt(out.fx, 2)}", f"Fy {_fmt(out.fy, 2)}",
+                      f"applied {_fmt(cmd.fx_applied, 2)}", f"{_fmt(cmd.fy_applied, 2)}",
+                      f"{cmd.thrust_rpm:6.0f} rpm", f"{cmd.rudder_pulse_us:5.0f} us")
         h = self.ep.health.snapshot()
         t.add_row("link", f"in {h['bytes_in_per_s']:.0f} B/s", f"out {h['bytes_out_per_s']:.0f} B/s",
                   f"{h['msgs_in_per_s']:.0f} msg/s", f"lost {h['lost']}", f"crc {h['crc_failures']}",
@@ -139,3 +144,4 @@ class LiveConsole:
             self._live.update(self.render())
             self._live.stop()
             self._live = None
+        self.ap.unsubscribe(self._on_step)

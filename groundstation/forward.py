@@ -98,6 +98,8 @@ class Forwarder:
         self.refused_actuator = 0       # HOVER_ACTUATOR_CMD from clients, dropped
         self.mission_refused = 0        # mission-protocol requests answered MAV_MISSION_UNSUPPORTED
         self.pilot_messages = 0
+        self._est_latest = None         # the estimate of the autopilot's latest control step
+        autopilot.subscribe(self._on_step)
         source_endpoint.on_message(self._on_vehicle_message)
         for out in self.outputs:
             out.on_message(lambda msg, t_rx, out=out: self._on_client_message(out, msg, t_rx))
@@ -125,12 +127,16 @@ class Forwarder:
         self._write(self._pack(self._gcs, self._gcs.heartbeat_encode(
             m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, m.MAV_STATE_ACTIVE)))
 
+    def _on_step(self, step) -> None:
+        """The autopilot's listener: keep the step's estimate for the next ESTIMATE_PERIOD_S send."""
+        self._est_latest = step.est
+
     def _estimates(self) -> None:
-        if not self.ap.rows:
+        e = self._est_latest
+        if e is None:
             return
-        r = self.ap.rows[-1]
-        for msg in estimate_messages(self._est, int(self.clock.now() * 1000), r.est_x, r.est_y, r.est_theta,
-                                     r.est_vx, r.est_vy, r.est_omega, getattr(self.ap, "room_origin", None)):
+        for msg in estimate_messages(self._est, int(self.clock.now() * 1000), e.x, e.y, e.theta, e.vx, e.vy,
+                                     e.omega, getattr(self.ap, "room_origin", None)):
             self._write(self._pack(self._est, msg))
 
     # -- up ------------------------------------------------------------------------------------------
@@ -207,6 +213,7 @@ class Forwarder:
         for t in self._timers:
             t.cancel()
         self._timers = []
+        self.ap.unsubscribe(self._on_step)
         if self.pilot is not None and hasattr(self.pilot, "close"):
             self.pilot.close()
         for out in self.outputs:

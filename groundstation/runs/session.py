@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 from ..autopilot import Autopilot, MissionExecutive
 from ..delay_model import static_delay_model  # noqa: F401  (re-exported: runs import it from here)
+from ..telemetry.room_origin import RoomOrigin
 from .trace_stream import attach_truth  # noqa: F401  (re-exported: runs import it from here)
 
 
@@ -18,12 +19,6 @@ class Session:
     allocator: object
     executive: MissionExecutive
     latency: object | None = None
-
-
-def state_from_estimate(est):
-    from ..control.state import State
-
-    return State(x=est.x, y=est.y, theta=est.theta, vx=est.vx, vy=est.vy, omega=est.omega)
 
 
 def build_session(
@@ -85,7 +80,6 @@ def build_session(
         executive=executive,
         estimator=estimator,
         allocator=allocator,
-        state_factory=state_from_estimate,
         target_system=target_system,
         predictor=predictor,
         delay_model=delay_model if delay_compensation else None,
@@ -94,8 +88,6 @@ def build_session(
         mission_name=mission.name,
         session_id=session_id,
         row_sink=row_sink,
+        room_origin=RoomOrigin.from_table(getattr(mission, "room_origin", None)),
     )
-    from ..telemetry.room_origin import RoomOrigin
-
-    autopilot.room_origin = RoomOrigin.from_table(getattr(mission, "room_origin", None))
     return Session(autopilot, estimator, allocator, executive, latency_monitor)

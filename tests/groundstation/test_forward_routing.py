@@ -12,7 +12,7 @@ from links.transport import memory_pair
 
 
 class Rig:
-    def __init__(self, mission_name="zero_velocity"):
+    def __init__(self, mission_name="zero_velocity", on_raw=lambda *a: None):
         self.clock = VirtualClock()
         gs_t, veh_t = memory_pair("gs", "vehicle")
         self.gs = MavEndpoint(gs_t, self.clock, src_system=255, src_component=190).start()
@@ -22,7 +22,7 @@ class Rig:
         self.cli = MavEndpoint(cli_t, self.clock, src_system=245, src_component=190).start()
         mission = load_mission(find_mission(mission_name))
         self.session = build_session(mission, self.clock, self.gs, delay_compensation=False, probe_hz=None,
-                                     on_raw=lambda *a: None)
+                                     on_raw=on_raw)
         self.ap = self.session.autopilot
         self.pilot = pilot_for_autopilot(self.clock, self.ap)
         self.fwd = Forwarder(self.clock, self.gs, [self.out], autopilot=self.ap, vehicle_sysid=1, pilot=self.pilot)
@@ -149,9 +149,8 @@ def test_tlog_and_forward_carry_the_same_global_position():
     from groundstation.telemetry.room_origin import RoomOrigin, room_to_geodetic
     from links.mavlink_dialect import dialect
 
-    rig = Rig()
     logged = []
-    rig.ap.on_raw = lambda t, buf, link=0: logged.append(bytes(buf))
+    rig = Rig(on_raw=lambda t, buf, link=0: logged.append(bytes(buf)))
     rig.ap.room_origin = RoomOrigin(38.99, -76.94, 20.0, 30.0)
     rig.ap.start()
     rig.run(0.5)
