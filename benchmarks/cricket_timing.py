@@ -31,7 +31,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from groundstation.ins import bench  # noqa: E402
+from groundstation import bench_ins as bench  # noqa: E402
 from groundstation.ins.equations import rotate_body_to_room, wrap_angle  # noqa: E402
 from groundstation.mavlink_codec import INS_MESSAGES, feed_ins  # noqa: E402
 
@@ -101,19 +101,10 @@ def platform_run(timing: str, seed: int, duration: float, printed: bool = False)
     return out
 
 
-class _TrueTrack:
-    """An INS that is the truth: what the window's fixes are worth without the INS's track error."""
-
-    chain = None
-
-    def __init__(self, truth):
-        self.truth = truth
-
-    def pose_at(self, t):
-        p = truth_at(self.truth, t)
-        return None if p is None else (p[2], p[0], p[1])
-
-    track_at = pose_at
+def true_pose(truth, t):
+    """An INS that is the truth, (theta, x, y) at ``t``: what the window's fixes are worth without its track error."""
+    p = truth_at(truth, t)
+    return None if p is None else (p[2], p[0], p[1])
 
 
 def true_track_window(run, arms) -> float:
@@ -123,10 +114,9 @@ def true_track_window(run, arms) -> float:
 
     w = WindowedMultilateration(merged_config({"cricket_window": True}, "thesis"),
                                 geometry_from(bench.bench_vehicle(bench._read_toml(bench.VEHICLE_FILE)), run._room))
-    hist = _TrueTrack(run.truth)
     for k, e in run.events:
         if k == 2 and e[0] in arms:
-            w.add(e[0], e[1], list(zip(e[2], e[3])), hist)
+            w.add(e[0], e[1], list(zip(e[2], e[3])), true_pose(run.truth, e[1]))
     err = fix_errors([(u, t, x, y) for (u, t, x, y, *_r) in w.fixes], run.truth, arms, bench.WARMUP_S)
     return 100 * float(np.sqrt(np.mean(err ** 2))) if len(err) else float("nan")
 

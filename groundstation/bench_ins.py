@@ -25,13 +25,14 @@ import numpy as np
 
 from links.mavlink_constants import GCS_COMPID, GCS_SYSID
 
-from ..errors import UserError
-from ..mavlink_codec import feed_ins
-from . import make_estimator, params
-from .equations import rotate_body_to_room, wrap_angle
-from .fusion import extrapolate
+from .errors import UserError
+from .ins import make_estimator, params
+from .ins.equations import rotate_body_to_room, wrap_angle
+from .ins.estimate import NavEstimate, extrapolate
+from .mavlink_codec import feed_ins
+from .runs.embedded import load_embedded_vehicle   # the one finder of the plugin (docs/design.md)
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[1]
 VEHICLE_FILE = REPO / "missions" / "vehicles" / "hoverdemon.toml"
 ROOM_FILE = REPO / "missions" / "rooms" / "lab.toml"
 
@@ -236,8 +237,6 @@ class BenchRun:
 
     # -- scoring -----------------------------------------------------------------------------------
     def score(self, track: _Track, warmup: float = WARMUP_S) -> dict:
-        from .estimate import NavEstimate
-
         eo, eh, ev, er = [], [], [], []
         ts = track.t
         for (t, x, y, th, vxi, vyi, om) in self.truth:
@@ -325,8 +324,6 @@ def run_case(case: Case, *, seed: int = 0, link_profile: str | None = "f2m-links
     from links.clock import VirtualClock
     from links.endpoint import MavEndpoint
     from links.transport import memory_pair
-
-    from ..runs.embedded import load_embedded_vehicle   # the one finder of the plugin (docs/design.md)
 
     start = load_embedded_vehicle()
     vehicle = _read_toml(VEHICLE_FILE)

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from groundstation.ins import bench
+from groundstation import bench_ins as bench
 from groundstation.mission import find_mission, load_mission
 from groundstation.reproduce.gaps import run_rows
 

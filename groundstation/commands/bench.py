@@ -26,7 +26,7 @@ def register(sub) -> None:
 
 def run_ins(args) -> int:
     from ..errors import UserError
-    from ..ins import bench
+    from .. import bench_ins as bench
 
     if args.duration is not None and not (bench.WARMUP_S + 1.0 < args.duration <= 3600.0):
         raise UserError(f"bench ins: --duration must be in ({bench.WARMUP_S + 1.0:g}, 3600] s, got {args.duration:g}")

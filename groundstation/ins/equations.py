@@ -29,28 +29,27 @@ def rotate_body_to_room(theta: float, bx: float, by: float) -> tuple[float, floa
     return c * bx - s * by, s * bx + c * by
 
 
-def mechanization_step(theta: float, vx: float, vy: float, x: float, y: float,
-                       w_prev: float, w_now: float,
-                       fx_prev: float, fy_prev: float, fx_now: float, fy_now: float,
-                       dt: float) -> tuple[float, float, float, float, float]:
-    """Eq. 3.42: line-segment integrals of the IMU samples over one step ``dt``.
+def heading_step(theta: float, w_prev: float, w_now: float, dt: float) -> float:
+    """Eq. 3.42, the heading: theta(t_k) = theta(t_k-1) + dt (w(t_k-1) + w(t_k)) / 2, the line-segment integral
+    of the Z gyro rate ``w`` (rad/s) over one step ``dt`` (s)."""
+    return theta + 0.5 * dt * (w_now + w_prev)
 
-    ``w`` is the Z gyro rate; ``f`` the specific force already resolved in the room frame,
-    f = B(theta) F (the caller resolves F at the step's two ends).  Returns (theta, vx, vy, x, y) at t_k.
+
+def mechanization_step(vx: float, vy: float, x: float, y: float,
+                       fx_prev: float, fy_prev: float, fx_now: float, fy_now: float,
+                       dt: float) -> tuple[float, float, float, float]:
+    """Eq. 3.42, velocity and position: line-segment integrals of the specific force over one step ``dt``.
+
+    ``f`` is the specific force already resolved in the room frame, f = B(theta) F (the caller resolves F at the
+    step's two ends with the headings of :func:`heading_step`).  Returns (vx, vy, x, y) at t_k.
     """
     h = 0.5 * dt
-    theta_k = theta + h * (w_now + w_prev)
     vx_k = vx + h * (fx_now + fx_prev)
     vy_k = vy + h * (fy_now + fy_prev)
     c = dt * dt / 6.0
     x_k = x + vx * dt + c * (fx_now + 2.0 * fx_prev)
     y_k = y + vy * dt + c * (fy_now + 2.0 * fy_prev)
-    return theta_k, vx_k, vy_k, x_k, y_k
-
-
-def heading_transition(dt: float) -> tuple[tuple[float, float], tuple[float, float]]:
-    """Discrete heading error model of section 5.4.5 (from eq. 3.31): Phi1 = [[1, dt], [0, 1]]."""
-    return ((1.0, dt), (0.0, 1.0))
+    return vx_k, vy_k, x_k, y_k
 
 
 # flat indices (6x6, row-major) of Phi2's entries that vary with theta and dt: (2,0), (3,1), rows 0-3 x cols 4-5

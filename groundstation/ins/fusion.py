@@ -18,9 +18,10 @@ import bisect
 import math
 from typing import Protocol
 
-from .config import Geometry
-from .equations import gyro_model_inverse_step, rotate_body_to_room
-from .estimate import NavEstimate
+from ..errors import UserError
+from .config import Geometry, merged_config
+from .equations import gyro_model_inverse_step
+from .estimate import NavEstimate, extrapolate
 from .windowed_fix import WindowedMultilateration
 
 
@@ -29,7 +30,7 @@ class Chain(Protocol):
 
     def step(self, t: float, dt: float | None, ax: float, ay: float, gz: float, saturated: bool,
              mag: tuple | None) -> None: ...
-    def fuse(self, meas: tuple, history: "DelayedFusionEstimator") -> None: ...
+    def fuse(self, meas: tuple, poses: tuple | None) -> None: ...
     def wants(self, kind: str, unit: int) -> bool: ...
     def snapshot(self): ...
     def restore(self, snap) -> None: ...
@@ -75,11 +76,7 @@ class DelayedFusionEstimator:
     # -- configuration -----------------------------------------------------------------------------
     def set_config(self, **changes) -> None:
         """Change noise parameters (or any config key) at run time; takes effect from the next step."""
-        from .config import merged_config
-
         if "nav_accel_states" in changes and bool(changes["nav_accel_states"]) != bool(self.cfg["nav_accel_states"]):
-            from ..errors import UserError
-
             raise UserError("ins config: nav_accel_states sets the EKF's state size; choose it when the "
                             "estimator is made, not at run time")
         new = merged_config({**self.cfg, **changes})
@@ -137,7 +134,7 @@ class DelayedFusionEstimator:
                 due.append(self._pending.pop(0))
             self._meas.setdefault(n, []).extend(due)
             for m in due:
-                self.chain.fuse(m, self)
+                self._fuse(m)
             self._poses.append(self.chain.pose())
         else:
             self._poses.append(None)   # the pose is the snapshot's (pose_at)
@@ -246,9 +243,21 @@ class DelayedFusionEstimator:
             return
         if self._dirty is not None:
             self._replay()
-        fix = self.window.add(unit, t, pairs, self, solve=self.window.active(unit, t))
+        chain = self.chain
+        fix = self.window.add(unit, t, pairs, self.track_at(t), self.pose_at(t) or chain.pose(),
+                              chain.velocity_error() if hasattr(chain, "velocity_error") else (0.0, 0.0),
+                              solve=self.window.active(unit, t))
         if fix is not None:
             self._unit_fix(unit, t, fix[0], fix[1], windowed=True)
+
+    def _fuse(self, m: tuple) -> None:
+        """One measurement into the chain with what it needs of the history: a Cricket pair (Fig. 6.20's
+        INS-assisted heading) the INS poses at its two fixes' times, t0 = data[0] and t1 = data[3]."""
+        if m[2] == "pair":
+            data = m[4]
+            self.chain.fuse(m, (self.pose_at(data[0]), self.pose_at(data[3])))
+        else:
+            self.chain.fuse(m, None)
 
     # -- replay ------------------------------------------------------------------------------------
     def _replay(self) -> None:
@@ -261,7 +270,7 @@ class DelayedFusionEstimator:
         chain = self.chain
         chain.restore(self._snaps[i])
         for m in self._meas.get(k, ()):
-            chain.fuse(m, self)
+            self._fuse(m)
         poses = self._poses
         poses[i] = chain.pose()
         for j in range(i + 1, len(self._t)):
@@ -270,7 +279,7 @@ class DelayedFusionEstimator:
             ms = self._meas.get(self._base + j)
             if ms:
                 for m in ms:
-                    chain.fuse(m, self)
+                    self._fuse(m)
                 poses[j] = chain.pose()
             else:
                 poses[j] = None
@@ -308,37 +317,3 @@ class DelayedFusionEstimator:
         if self._latest is None or self._latest[0] <= e.t or self._t_chain is None:
             return e
         return extrapolate(e, self._latest[0], self._latest[1], self._latest[2], self.geom.imu_mount)
-
-
-def output_at_reference_point(t, theta, vxi, vyi, x, y, omega, mount, gyro_bias, accel_bias, cov, valid):
-    """NavEstimate of the centre of mass from the IMU point's state (lever arm ``mount``, body m)."""
-    mx, my = rotate_body_to_room(theta, mount[0], mount[1])
-    xc = x - mx
-    yc = y - my
-    # v_cm = v_imu - omega x (B mount), 2-D cross product omega x (a, b) = omega (-b, a)
-    vxc = vxi + omega * my
-    vyc = vyi - omega * mx
-    c = math.cos(theta)
-    s = math.sin(theta)
-    from .equations import wrap_angle
-
-    return NavEstimate(t=t, x=xc, y=yc, theta=wrap_angle(theta), vx=c * vxc + s * vyc,
-                       vy=-s * vxc + c * vyc, omega=omega, vx_inertial=vxc, vy_inertial=vyc,
-                       gyro_bias=gyro_bias, accel_bias=accel_bias, cov=cov, valid=valid)
-
-
-def extrapolate(e: NavEstimate, t: float, ax: float, ay: float, mount) -> NavEstimate:
-    """Carry ``e`` forward to ``t`` with its rate, velocity and the latest specific force (a few ms)."""
-    d = t - e.t
-    theta = e.theta + e.omega * d
-    fx, fy = rotate_body_to_room(e.theta, ax - e.accel_bias[0], ay - e.accel_bias[1])
-    vxi = e.vx_inertial + fx * d
-    vyi = e.vy_inertial + fy * d
-    x = e.x + e.vx_inertial * d + 0.5 * fx * d * d
-    y = e.y + e.vy_inertial * d + 0.5 * fy * d * d
-    c, s = math.cos(theta), math.sin(theta)
-    from .equations import wrap_angle
-
-    return NavEstimate(t=t, x=x, y=y, theta=wrap_angle(theta), vx=c * vxi + s * vyi, vy=-s * vxi + c * vyi,
-                       omega=e.omega, vx_inertial=vxi, vy_inertial=vyi, gyro_bias=e.gyro_bias,
-                       accel_bias=e.accel_bias, cov=e.cov, valid=e.valid)

@@ -26,10 +26,9 @@ import math
 import numpy as np
 
 from .config import Geometry
-from .equations import (cone_angle_ratio, cricket_heading, gyro_model_inverse_noise_gain,
-                        magnetometer_aid, mechanization_step, rotate_body_to_room, wrap_angle)
-from .estimate import NavEstimate
-from .fusion import output_at_reference_point
+from .equations import (cone_angle_ratio, cricket_heading, gyro_model_inverse_noise_gain, heading_step,
+                        magnetometer_aid, mechanization_step, rotate_body_to_room, slant_range, wrap_angle)
+from .estimate import NavEstimate, output_at_reference_point
 
 TH, VX, VY, RX, RY, BG, BAX, BAY, NX, NY = range(10)
 N_BASE = 8          # states without the room-frame acceleration errors (COV_STATES order)
@@ -150,13 +149,13 @@ class RangeEkfChain:
             self.fx_prev, self.fy_prev = fx - self.nx, fy - self.ny
             self._fuse_mag(mag)
             return
-        th_k = self.th + 0.5 * dt * (w + self.w_prev)
+        th_k = heading_step(self.th, self.w_prev, w, dt)
         fx, fy = rotate_body_to_room(th_k, Fx, Fy)
         fx -= self.nx              # the room-frame error (zero without nav_accel_states)
         fy -= self.ny
         th_mid = 0.5 * (self.th + th_k)
-        _, self.vx, self.vy, self.x, self.y = mechanization_step(
-            self.th, self.vx, self.vy, self.x, self.y, self.w_prev, w, self.fx_prev, self.fy_prev, fx, fy, dt)
+        self.vx, self.vy, self.x, self.y = mechanization_step(
+            self.vx, self.vy, self.x, self.y, self.fx_prev, self.fy_prev, fx, fy, dt)
         self.th = th_k
         self.w_prev = w
         fmx = 0.5 * (fx + self.fx_prev)
@@ -285,7 +284,7 @@ class RangeEkfChain:
             uy = self.y - self.vy * lag + ly
             dx = ux - bx
             dy = uy - by
-            rng = math.sqrt(dx * dx + dy * dy + h * h)
+            rng = slant_range(ux, uy, bx, by, h)
             pred = rng
             scale = 1.0
             if cfg["cone_angle_model"] and rng > 0.0:
@@ -300,7 +299,8 @@ class RangeEkfChain:
             H[0, TH] = gx * (-ly) + gy * lx
             self._scalar_update(rho - pred, r, "range", gate)
 
-    def fuse(self, meas, history) -> None:
+    def fuse(self, meas, poses=None) -> None:
+        """One measurement ``(t_meas, seq, kind, unit, data)`` (``poses``: unused, the thesis chain's pair aid)."""
         t_meas, _seq, kind, unit, data = meas
         cfg = self.cfg
         lag = max(0.0, self.t - t_meas) if self.t is not None else 0.0

@@ -21,11 +21,10 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 
 from .config import Geometry
-from .equations import (cricket_heading, cricket_heading_variance, heading_process_noise, heading_transition,
+from .equations import (cricket_heading, cricket_heading_variance, heading_process_noise, heading_step,
                         magnetometer_aid, mechanization_step, rotate_body_to_room,
                         velocity_process_noise, velocity_transition, wrap_angle)
-from .estimate import NavEstimate
-from .fusion import output_at_reference_point
+from .estimate import NavEstimate, output_at_reference_point
 
 _H1 = np.array([[1.0, 0.0]])
 _IX1 = np.ix_((0, 5), (0, 5))
@@ -146,15 +145,14 @@ class ThesisChain:
                 P[0, 1] = P[1, 0] = 0.0
                 kf1.x, kf1.P = x, P
                 self.sat = None
-        kf1.x, kf1.P = heading_filter_predict(kf1.x, kf1.P, heading_transition(dt)[0][1], q_th, q_bg)
+        kf1.x, kf1.P = heading_filter_predict(kf1.x, kf1.P, dt, q_th, q_bg)
         # mechanization, eq. 3.42 (the INS heading integrates the gyro as measured)
         th_prev_hat = self.th_hat_prev
-        th_k = self.th + 0.5 * dt * (gz + self.w_prev)
+        th_k = heading_step(self.th, self.w_prev, gz, dt)
         th_hat = th_k - float(kf1.x[0])
         fx, fy = rotate_body_to_room(th_hat, ax, ay)
-        _, self.vx, self.vy, self.x, self.y = mechanization_step(
-            self.th, self.vx, self.vy, self.x, self.y, self.w_prev, gz,
-            self.fx_prev, self.fy_prev, fx, fy, dt)
+        self.vx, self.vy, self.x, self.y = mechanization_step(
+            self.vx, self.vy, self.x, self.y, self.fx_prev, self.fy_prev, fx, fy, dt)
         self.th = th_k
         self.w_prev = gz
         self.fx_prev, self.fy_prev = fx, fy
@@ -219,7 +217,9 @@ class ThesisChain:
         kf2.update(dz, R=np.array([[r[0], 0.0], [0.0, r[1]]]), H=_H2)
         return True
 
-    def fuse(self, meas, history) -> None:
+    def fuse(self, meas, poses=None) -> None:
+        """One measurement ``(t_meas, seq, kind, unit, data)``; for a Cricket pair ``poses`` holds the INS poses
+        (theta, x, y of the IMU point, or None) at its two fixes' times (the fusion's history gives them)."""
         t_meas, _seq, kind, unit, data = meas
         cfg = self.cfg
         lag = max(0.0, self.t - t_meas) if self.t is not None else 0.0
@@ -236,7 +236,7 @@ class ThesisChain:
             t0, x0, y0, t1, x1, y1 = data[:6]
             la, lb = self.geom.units[0], self.geom.units[1]
             z_raw = cricket_heading(x0, y0, x1, y1, la, lb)
-            ax0, ay0 = ins_assisted_first_fix(history, t0, t1, x0, y0, la)
+            ax0, ay0 = ins_assisted_first_fix(poses[0], poses[1], x0, y0, la)
             z_ass = cricket_heading(ax0, ay0, x1, y1, la, lb)
             if self.pair_log is not None:
                 self.pair_log.append((t1, z_raw, z_ass))
@@ -313,14 +313,12 @@ def aid_gate(cfg: dict, data: tuple, flag_at: int) -> float | None:
     return cfg["aid_gate_sigma"]
 
 
-def ins_assisted_first_fix(history, t0: float, t1: float, x0: float, y0: float,
-                           arm: tuple[float, float]) -> tuple[float, float]:
-    """Fig. 6.20: move the first unit's fix from its time t0 to the second unit's time t1 with the INS.
+def ins_assisted_first_fix(p0, p1, x0: float, y0: float, arm: tuple[float, float]) -> tuple[float, float]:
+    """Fig. 6.20: move the first unit's fix (x0, y0) from its time t0 to the second unit's time t1 with the INS.
 
+    ``p0``, ``p1``: the INS poses (theta, x, y of the IMU point) at t0 and t1, None where the history has none.
     The unit's point moves by the INS's displacement of that point between t0 and t1 (IMU position
     plus the lever arm turned by the INS heading)."""
-    p0 = history.pose_at(t0)
-    p1 = history.pose_at(t1)
     if p0 is None or p1 is None:
         return x0, y0
     a0x, a0y = rotate_body_to_room(p0[0], *arm)

@@ -141,11 +141,14 @@ class WindowedMultilateration:
         lx, ly = rotate_body_to_room(th, *self.geom.units[unit])
         return x + lx, y + ly
 
-    def add(self, unit: int, t: float, pairs, history, solve: bool = True) -> tuple[float, float] | None:
+    def add(self, unit: int, t: float, pairs, track, pose=None, dv=(0.0, 0.0),
+            solve: bool = True) -> tuple[float, float] | None:
         """Ranges ((beacon, rho), ...) of ``unit`` measured at ``t``; returns the new fix (x, y) at ``t`` or None.
-        ``history`` gives the INS pose (theta, x, y) of the IMU point at a time (``pose_at``); ``solve`` false
-        only fills the window."""
-        track = history.track_at(t)       # newer than the last IMU sample: that sample's (a few ms)
+
+        What the INS says at ``t`` (the fusion's history gives it; newer than the last IMU sample: that
+        sample's): ``track``, its smooth track (theta, x, y) of the IMU point, or None; ``pose``, the estimate's
+        pose there (the solver's first guess; default the track); ``dv``, its velocity error estimate (m/s,
+        room axes).  ``solve`` false only fills the window."""
         if track is None:
             self.stats["window_no_pose"] += len(pairs)
             return None
@@ -159,9 +162,7 @@ class WindowedMultilateration:
             win.popleft()
         if not solve or t < t_new:
             return None     # a late range joins the window; fixes are solved at the newest range
-        pose = history.pose_at(t) or history.chain.pose()
-        dv = history.chain.velocity_error() if hasattr(history.chain, "velocity_error") else (0.0, 0.0)
-        return self._solve(unit, t, p_t, list(win), self.unit_position(pose, unit), dv)
+        return self._solve(unit, t, p_t, list(win), self.unit_position(pose or track, unit), dv)
 
     def _solve(self, unit: int, t_ref: float, p_ref, entries, guess, dv):
         """``p_ref``: the track's unit position at ``t_ref``; ``guess``: the estimate's; ``dv``: the INS's

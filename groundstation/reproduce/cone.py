@@ -32,7 +32,7 @@ TABLE_5_2 = {0.0: (270.48, 270.48, 1.0), 10.0: (274.65, 274.83, 0.99935), 20.0: 
 def _read_vehicle() -> dict:
     import tomllib
 
-    from ..ins.bench import VEHICLE_FILE
+    from ..bench_ins import VEHICLE_FILE
 
     return tomllib.loads(VEHICLE_FILE.read_text())
 
@@ -43,7 +43,7 @@ def record_ranges(angle_deg: float, *, samples: int = SAMPLES, seed: int = 0) ->
     from links.endpoint import MavEndpoint
     from links.transport import memory_pair
 
-    from ..ins.bench import VEHICLE_FILE
+    from ..bench_ins import VEHICLE_FILE
     from ..runs.embedded import load_embedded_vehicle
 
     vehicle = _read_vehicle()

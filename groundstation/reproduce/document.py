@@ -70,7 +70,7 @@ def run_all(out: Path, *, quick: bool = False, say=print) -> dict:
     _say(say, "Chapter 4: calibration")
     R["calibration"] = run_calibration(out / "calibration")
     _say(say, "Tables 6.6/6.7: INS on the rotating platform")
-    from ..ins import bench
+    from .. import bench_ins as bench
 
     cases = bench.bench_cases()
     if quick:

@@ -73,7 +73,7 @@ def sine_scenario(freq_hz: float, amplitude_dps: float = AMPLITUDE_DPS) -> dict:
 def record_gyro(freq_hz: float, *, seed: int = 0, amplitude_dps: float = AMPLITUDE_DPS,
                 duration_s: float = SETTLE_S + TEST_S) -> tuple[np.ndarray, np.ndarray]:
     """(t, gyro z) of the emulated IMU on the platform spinning at ``freq_hz`` (lockstep, no link delay)."""
-    from ..ins.bench import Case, run_case
+    from ..bench_ins import Case, run_case
 
     case = Case("gyro", 0.0, sine_scenario(freq_hz, amplitude_dps), [], None, duration_s=duration_s)
     run = run_case(case, seed=seed, link_profile=None)

@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from groundstation.ins import bench, params
+from groundstation import bench_ins as bench
+from groundstation.ins import params
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -2,7 +2,7 @@
 compensated gyro, one the raw gyro, magnetometer corrections at every tick."""
 import pytest
 
-from groundstation.ins import bench
+from groundstation import bench_ins as bench
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from groundstation.ins import bench
+from groundstation import bench_ins as bench
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -6,13 +6,15 @@ import pytest
 
 from groundstation.ins import make_estimator, params
 from groundstation.ins.equations import (cone_angle_ratio, cricket_heading, gyro_model_inverse_noise_gain,
-                                         gyro_model_inverse_step, magnetometer_heading, mechanization_step,
+                                         gyro_model_inverse_step, heading_step, magnetometer_heading,
+                                         mechanization_step,
                                          velocity_noise_input, velocity_transition, wrap_angle)
 from synthetic import SYN_CFG, ROOM, VEHICLE
 
 
 def test_mechanization_step_by_hand():
-    th, vx, vy, x, y = mechanization_step(0.1, 1.0, 2.0, 3.0, 4.0, 0.5, 0.7, 0.2, -0.4, 0.6, 0.0, 0.01)
+    th = heading_step(0.1, 0.5, 0.7, 0.01)
+    vx, vy, x, y = mechanization_step(1.0, 2.0, 3.0, 4.0, 0.2, -0.4, 0.6, 0.0, 0.01)
     assert th == pytest.approx(0.1 + 0.005 * 1.2)
     assert vx == pytest.approx(1.004)
     assert vy == pytest.approx(1.998)
@@ -26,7 +28,7 @@ def test_mechanization_is_exact_for_linear_force():
     v, r = 0.2, -0.1
     for k in range(200):
         t0, t1 = k * dt, (k + 1) * dt
-        _, v, _, r, _ = mechanization_step(0, v, 0, r, 0, 0, 0, a + b * t0, 0, a + b * t1, 0, dt)
+        v, _, r, _ = mechanization_step(v, 0, r, 0, a + b * t0, 0, a + b * t1, 0, dt)
     T = 200 * dt
     assert v == pytest.approx(0.2 + a * T + b * T * T / 2, abs=1e-12)
     assert r == pytest.approx(-0.1 + 0.2 * T + a * T * T / 2 + b * T ** 3 / 6, abs=1e-12)

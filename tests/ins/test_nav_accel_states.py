@@ -4,7 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from groundstation.ins import bench, make_estimator
+from groundstation import bench_ins as bench
+from groundstation.ins import make_estimator
 from groundstation.ins.config import Geometry, merged_config
 from groundstation.ins.equations import rotate_body_to_room
 from groundstation.ins.range_ekf import (BAX, BAY, BG, NX, NY, RX, RY, TH, VX, VY, RangeEkfChain,

@@ -36,19 +36,10 @@ class History:
 
     def __init__(self, drift=(0.0, 0.0), dv=(0.0, 0.0)):
         self.drift, self.dv = drift, dv
-        self.chain = self
 
-    def _p(self, t):
+    def track_at(self, t):
         th, x, y = truth(t)
         return th, x + self.drift[0] * t, y + self.drift[1] * t
-
-    track_at = pose_at = _p
-
-    def pose(self):                      # pragma: no cover - only when pose_at has nothing
-        raise AssertionError
-
-    def velocity_error(self):
-        return self.dv
 
 
 def unit_at(t, unit):
@@ -63,7 +54,8 @@ def feed(window, history, times, beacons_of, unit=0, outlier_at=None):
         b = beacons_of(k)
         ux, uy = unit_at(t, unit)
         rho = measured(ux, uy, b) + (0.3 if k == outlier_at else 0.0)
-        f = window.add(unit, t, [(b, rho)], history)
+        track = history.track_at(t)
+        f = window.add(unit, t, [(b, rho)], track, track, history.dv)
         if f is not None:
             fixes.append((t, f))
     return fixes
