@@ -40,9 +40,12 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from groundstation.control.laws import lyapunov_2_14  # noqa: E402  (after the path: run from a checkout)
+from groundstation.control.state import VehicleParams  # noqa: E402
+from groundstation.geometry import wrap_angle  # noqa: E402
+
 ENV = "HOVER_GS_ALLOC_DIRECTION"
 RULES = ("hysteresis", "best")
-MASS, J = 2.6, 0.096                  # kg, kg m^2 (vehicle file; Table 4.1 with m corrected)
 ESC_BRAKE_S = 0.150                   # §4.2.1, the ESC block of §6.1.1
 INS_ALLOWANCE_DEG = 2.0               # as tests/acceptance/test_real_fidelity.py
 WAYPOINT_REACH_M = 0.2
@@ -50,11 +53,6 @@ WAYPOINT_REACH_M = 0.2
 
 def shipped_missions() -> list[str]:
     return sorted(p.stem for p in (ROOT / "missions").glob("*.toml"))
-
-
-def energy(vx: float, vy: float, omega: float) -> float:
-    """Eq. 2.14."""
-    return 0.5 * MASS * (vx * vx + vy * vy) + 0.5 * J * omega * omega
 
 
 def reversals(rpm: list[float]) -> tuple[int, int]:
@@ -71,7 +69,7 @@ def heading_band_deg(mission) -> float:
         from groundstation.runs.driver import simulate_ideal_rows
 
         ideal = simulate_ideal_rows(mission)
-        err = abs(sum(math.degrees(math.remainder(r["theta"] - p["heading"], 2 * math.pi)) for r in ideal[-25:]) / 25)
+        err = abs(sum(math.degrees(wrap_angle(r["theta"] - p["heading"])) for r in ideal[-25:]) / 25)
         return max(p["tolerance_deg"], err) + INS_ALLOWANCE_DEG
     return p.get("tolerance_deg", 1.0) + INS_ALLOWANCE_DEG
 
@@ -79,6 +77,7 @@ def heading_band_deg(mission) -> float:
 def figures(mission, rows) -> dict:
     """The figures of one run (see the module docstring)."""
     rows = [r for r in rows if math.isfinite(r["vx"])]
+    vp = VehicleParams.from_vehicle(mission.vehicle)
     dur = float(mission.duration)
     rev, r2f = reversals([r["thrust_rpm"] for r in rows])
     out = {"flips_per_s": rev / dur, "brake_s_per_s": r2f * ESC_BRAKE_S / dur}
@@ -105,13 +104,13 @@ def figures(mission, rows) -> dict:
         out["final_dist_m"] = math.hypot(rows[-1]["x"] - wps[-1][0], rows[-1]["y"] - wps[-1][1])
     elif last.law == "heading":
         target = last.params["heading"]
-        err = sum(math.degrees(math.remainder(r["theta"] - target, 2 * math.pi)) for r in rows[-25:]) / 25
+        err = sum(math.degrees(wrap_angle(r["theta"] - target)) for r in rows[-25:]) / 25
         band = heading_band_deg(mission)
-        tail_err = [math.degrees(math.remainder(r["theta"] - target, 2 * math.pi)) for r in tail]
+        tail_err = [math.degrees(wrap_angle(r["theta"] - target)) for r in tail]
         rms = math.sqrt(sum(e * e for e in tail_err) / len(tail_err))
         out.update(final_error_deg=err, band_deg=band, within=abs(err) <= band, rms_tail_deg=rms)
     elif last.law == "zero_velocity":
-        e = [energy(r["vx"], r["vy"], r["omega"]) for r in rows]
+        e = [lyapunov_2_14(vp.m * r["vx"], vp.m * r["vy"], vp.J * r["omega"], vp) for r in rows]   # eq. 2.14
         t2 = None
         for r, ei in zip(reversed(rows), reversed(e)):
             if ei >= 0.02 * e[0]:
@@ -120,12 +119,12 @@ def figures(mission, rows) -> dict:
         out.update(energy_end_pct=100 * sum(e[-25:]) / 25 / e[0], t_below_2pct_s=t2)
     elif last.law == "constant_px":
         p = last.params
-        ref = p["px"] / MASS if "px" in p else p["vx"]
+        ref = p["px"] / vp.m if "px" in p else p["vx"]
         out.update(vx_mean=mean("vx"), vx_ref=ref, vx_err_pct=100 * (mean("vx") - ref) / abs(ref),
                    vy_mean=mean("vy"), omega_mean=mean("omega"))
     elif last.law == "constant_pi":
         p = last.params
-        ref = p["pi"] / J if "pi" in p else p["omega"]
+        ref = p["pi"] / vp.J if "pi" in p else p["omega"]
         out.update(omega_mean=mean("omega"), omega_ref=ref, omega_err_pct=100 * (mean("omega") - ref) / abs(ref),
                    vx_abs=abs(mean("vx")), vy_abs=abs(mean("vy")))
     return out

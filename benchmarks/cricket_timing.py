@@ -32,7 +32,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from groundstation import bench_ins as bench  # noqa: E402
-from groundstation.ins.equations import rotate_body_to_room, wrap_angle  # noqa: E402
+from groundstation.geometry import rotate_body_to_room, wrap_angle  # noqa: E402
 from groundstation.mavlink_codec import INS_MESSAGES, feed_ins  # noqa: E402
 
 TIMINGS = ("umd-slots", "mit-stock")

@@ -175,7 +175,8 @@ def fly_series(job):
     """One lockstep run: (start, k1, k2, seed, compensation, duration) -> (t, true energy eq. 2.14, commanded
     RPM, wall s), per controller step."""
     start, k1, k2, seed, dc, duration = job
-    from groundstation.control.state import State, VehicleParams, energy
+    from groundstation.control.laws import lyapunov_2_14
+    from groundstation.control.state import VehicleParams
     from groundstation.runs.lockstep import run_lockstep
 
     m = study_mission(k1, k2, start, seed, duration)
@@ -188,7 +189,7 @@ def fly_series(job):
         if math.isnan(row["vx"]):
             continue
         t.append(row["t"])
-        e.append(energy(State(vx=row["vx"], vy=row["vy"], omega=row["omega"]), p))
+        e.append(lyapunov_2_14(p.m * row["vx"], p.m * row["vy"], p.J * row["omega"], p))   # eq. 2.14
         rpm.append(row["thrust_rpm"])
     return t, e, rpm, wall
 

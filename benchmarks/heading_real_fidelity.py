@@ -36,6 +36,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from groundstation.geometry import wrap_angle
 from groundstation.mission import find_mission, load_mission
 
 SCENARIOS = ("rest", "nonzero", "trial")
@@ -229,12 +230,11 @@ def stillness_diagnosis(rows, target: float, tolerance_deg: float, k: float, veh
     col = {n: np.array([r[n] for r in rows], float)
            for n in ("t", "theta", "est_theta", "vx", "vy", "omega", "est_vx", "est_vy", "est_omega")}
     t = col["t"]
-    wrap = lambda a: np.remainder(a - target + math.pi, 2 * math.pi) - math.pi  # noqa: E731
-    err_t, err_e = wrap(col["theta"]), wrap(col["est_theta"])
+    err_t, err_e = wrap_angle(col["theta"] - target), wrap_angle(col["est_theta"] - target)
     mode = np.array([r["mode"] for r in rows])
 
-    def energy(vx, vy, om):
-        return 0.5 * p.m * (vx ** 2 + vy ** 2) + 0.5 * p.J * om ** 2
+    def energy(vx, vy, om):   # eq. 2.14 on the columns
+        return laws.lyapunov_2_14(p.m * vx, p.m * vy, p.J * om, p)
 
     def lowpass(x):
         y = np.empty_like(x)

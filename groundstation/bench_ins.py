@@ -296,10 +296,6 @@ def initial_for(scenario: dict) -> dict:
             "vx": r * w, "vy": 0.0, "omega": w}
 
 
-def p99_ms(v: list) -> float:
-    return 1e3 * float(np.percentile(np.asarray(v), 99)) if v else float("nan")
-
-
 # -- the run through the embedded vehicle ------------------------------------------------------------
 def _read_toml(path: Path) -> dict:
     import tomllib

@@ -27,7 +27,8 @@ import math
 
 from links.mavlink_constants import HIGHRES_IMU_MAG
 
-from .telemetry.room_origin import RoomOrigin, body_velocity_in_room, room_to_geodetic, room_to_north_east
+from .geometry import rotate_body_to_room
+from .telemetry.room_origin import RoomOrigin, room_to_geodetic, room_to_north_east
 
 FLOAT32_MAX = 3.4028234663852886e38
 INS_MESSAGES = frozenset({"HIGHRES_IMU", "HOVER_CRICKET_FIX", "HOVER_CRICKET_RANGES"})
@@ -73,7 +74,7 @@ def estimate_messages(mav, t_boot_ms: int, x: float, y: float, theta: float, vx:
     LOCAL_POSITION_NED and, with a room ``origin``, GLOBAL_POSITION_INT, encoded with ``mav`` (a pymavlink
     MAVLink object; the caller packs and sends them).  ``t_boot_ms`` is the ground station's clock in ms."""
     t_ms = int(t_boot_ms) & 0xFFFFFFFF
-    vrx, vry = body_velocity_in_room(theta, vx, vy)
+    vrx, vry = rotate_body_to_room(theta, vx, vy)   # body velocity in room axes (eq. 3.6)
     out = [
         mav.attitude_encode(t_ms, 0.0, 0.0, theta, 0.0, 0.0, omega),
         mav.local_position_ned_encode(t_ms, x, y, 0.0, vrx, vry, 0.0),

@@ -33,12 +33,6 @@ def lyapunov_2_14(Px: float, Py: float, Pi: float, p: VehicleParams) -> float:
     return (Px * Px + Py * Py) / (2.0 * p.m) + Pi * Pi / (2.0 * p.J)
 
 
-def lyapunov_2_19(Px: float, Py: float, Pi: float, px_bar: float, alpha: float, p: VehicleParams) -> float:
-    """Eq. 2.19: W = (P̂_X² + P̂_Y²)/(2m) + α Π̂²/(2J) with P̂_X = P_X − P̄_X (eq. 2.18)."""
-    dx = Px - px_bar
-    return (dx * dx + Py * Py) / (2.0 * p.m) + alpha * Pi * Pi / (2.0 * p.J)
-
-
 def lyapunov_2_36(Px: float, Py: float, Pi: float, pi_bar: float, p: VehicleParams) -> float:
     """Eq. 2.36: W_Π̄ = (P_X² + P_Y²)/(2m) + (Π − Π̄)²/(2J) (eq. 2.34 hat variables)."""
     e = Pi - pi_bar

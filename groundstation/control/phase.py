@@ -35,17 +35,6 @@ class PhaseLaw:
         raise NotImplementedError
 
 
-class IdleLaw(PhaseLaw):
-    """No force (HOVER_LAW_NONE)."""
-
-    def __init__(self, vehicle=None) -> None:
-        super().__init__(vehicle)
-        self.mode = "idle"
-
-    def step(self, t: float, s: State) -> ControlOutput:
-        return self.out(0.0, 0.0)
-
-
 class ZeroVelocityLaw(PhaseLaw):
     """Law 2.16 (zero velocity)."""
 

@@ -6,8 +6,9 @@ reduced dynamics (eq. 2.10) are P_X = m vx, P_Y = m vy, Π = J ω.
 """
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+
+from ..geometry import wrap_angle as wrap_pi  # noqa: F401  (the laws' name for the one angle wrap)
 
 
 @dataclass(frozen=True)
@@ -53,9 +54,6 @@ class State:
         """(P_X, P_Y, Π) = (m vx, m vy, J ω) of eq. 2.10."""
         return p.m * self.vx, p.m * self.vy, p.J * self.omega
 
-    def with_(self, **kw) -> "State":
-        return replace(self, **kw)
-
 
 @dataclass(frozen=True)
 class ControlOutput:
@@ -69,15 +67,3 @@ class ControlOutput:
     mode: str = ""
     switches: int = 0
 
-
-def energy(s: State, p: VehicleParams) -> float:
-    """Eq. 2.14: V = (P_X² + P_Y²)/(2m) + Π²/(2J), the kinetic energy (J)."""
-    return 0.5 * p.m * (s.vx * s.vx + s.vy * s.vy) + 0.5 * p.J * s.omega * s.omega
-
-
-def wrap_pi(a: float) -> float:
-    """Wrap an angle to (−π, π] (heading errors of §2.3.3)."""
-    w = math.fmod(a + math.pi, 2.0 * math.pi)
-    if w <= 0.0:
-        w += 2.0 * math.pi
-    return w - math.pi

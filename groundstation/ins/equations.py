@@ -9,24 +9,8 @@ import math
 
 import numpy as np
 
+from ..geometry import rotate_body_to_room, wrap_angle  # noqa: F401  (B(theta) of eq. 3.6 and the wrap: shared)
 from . import params
-
-TWO_PI = 2.0 * math.pi
-
-
-def wrap_angle(a: float) -> float:
-    """Angle in (-pi, pi]."""
-    a = math.fmod(a + math.pi, TWO_PI)
-    if a <= 0.0:
-        a += TWO_PI
-    return a - math.pi
-
-
-def rotate_body_to_room(theta: float, bx: float, by: float) -> tuple[float, float]:
-    """B(theta) of eq. 3.6 applied to a body vector: room = B(theta) body."""
-    c = math.cos(theta)
-    s = math.sin(theta)
-    return c * bx - s * by, s * bx + c * by
 
 
 def heading_step(theta: float, w_prev: float, w_now: float, dt: float) -> float:

@@ -31,6 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control.laws import lyapunov_2_14
+from ..control.state import VehicleParams
+from ..geometry import wrap_angle
 from .trace import STATE, as_trace
 
 # Settling bands (absolute): velocities m/s, angular velocity rad/s, heading rad, position m.
@@ -39,21 +42,7 @@ STEADY_FRACTION = 0.3
 ENERGY_FRACTION = 1e-3   # "below 0.1 % of its start" (control acceptance for law 2.16)
 
 
-# -- equations and small pure functions ---------------------------------------------------------------------
-def kinetic_energy(vx, vy, omega, m: float, J: float):
-    """Eq. 2.14: V = (P_X² + P_Y²)/(2m) + Π²/(2J) with P = m V (body momenta) and Π = J Ω, in J."""
-    vx, vy, omega = (np.asarray(a, dtype=float) for a in (vx, vy, omega))
-    px, py, pi = m * vx, m * vy, J * omega
-    return (px * px + py * py) / (2.0 * m) + pi * pi / (2.0 * J)
-
-
-def wrap_angle(a):
-    """Angle(s) wrapped to (−π, π] rad."""
-    a = np.asarray(a, dtype=float)
-    w = np.mod(a + math.pi, 2.0 * math.pi) - math.pi
-    return np.where(w == -math.pi, math.pi, w)
-
-
+# -- small pure functions (eq. 2.14 is control/laws.py's lyapunov_2_14, the wrap geometry.py's) -------------
 def error_about(var: str, y, ref: float):
     """y − ref, wrapped to (−π, π] for the heading."""
     e = np.asarray(y, dtype=float) - ref
@@ -233,10 +222,10 @@ def leg_metrics(trace, t0: float, t1: float, waypoints, tolerance_m: float) -> l
 
 
 def energy_metrics(trace, vehicle: dict) -> dict:
-    body = vehicle.get("body", {})
-    m, J = float(body.get("mass_kg", 2.6)), float(body.get("inertia_kgm2", 0.096))
+    p = VehicleParams.from_vehicle(vehicle)
     t = trace.column("t")
-    V = kinetic_energy(trace.column("vx"), trace.column("vy"), trace.column("omega"), m, J)
+    vx, vy, omega = (np.asarray(trace.column(k), dtype=float) for k in ("vx", "vy", "omega"))
+    V = lyapunov_2_14(p.m * vx, p.m * vy, p.J * omega, p)   # eq. 2.14 on the columns
     ok = ~np.isnan(V)
     if not ok.any():
         return {}

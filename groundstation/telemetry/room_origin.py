@@ -15,6 +15,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..geometry import rotate_body_to_room
+
 # WGS-84 ellipsoid (NIMA TR8350.2, Table 3.1): semi-major axis (m) and flattening
 WGS84_A_M = 6378137.0
 WGS84_F = 1.0 / 298.257223563
@@ -44,17 +46,10 @@ class RoomOrigin:
 DEFAULT_ROOM_ORIGIN = RoomOrigin()
 
 
-def body_velocity_in_room(theta: float, vx: float, vy: float) -> tuple[float, float]:
-    """The body-frame velocity (vx forward, vy right; m/s) in room axes: the rotation by the heading θ (rad)."""
-    c, s = math.cos(theta), math.sin(theta)
-    return c * vx - s * vy, s * vx + c * vy
-
-
 def room_to_north_east(x: float, y: float, x_heading_rad: float) -> tuple[float, float]:
     """Room axes (x, y; z down) to true north/east: the room is the local NED frame turned about the down axis by
-    the x axis's true heading (clockwise from north)."""
-    c, s = math.cos(x_heading_rad), math.sin(x_heading_rad)
-    return c * x - s * y, s * x + c * y
+    the x axis's true heading (clockwise from north): the rotation B of eq. 3.6 by that heading."""
+    return rotate_body_to_room(x_heading_rad, x, y)
 
 
 def room_to_geodetic(x: float, y: float, origin: RoomOrigin) -> tuple[float, float]:

@@ -58,10 +58,6 @@ class TlogWriter:
         self.records += 1
         self.bytes += 8 + len(frame)
 
-    def write_message(self, t: float, msg, link: int = LINK_MAIN) -> None:
-        """A decoded pymavlink message, logged as the exact bytes it arrived in."""
-        self.write(t, bytes(msg.get_msgbuf()), link)
-
     def callback(self, link: int = LINK_MAIN):
         """An ``on_raw(t, frame)`` callable for the autopilot (``Autopilot(on_raw=...)``)."""
         return lambda t, frame: self.write(t, frame, link)

@@ -15,6 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from groundstation.control.laws import lyapunov_2_14
+from groundstation.control.state import VehicleParams
+from groundstation.geometry import wrap_angle
 from groundstation.telemetry import metrics
 from groundstation.telemetry.tlog import LINK_TRUTH, TlogWriter, mission_statustext, parse_mission_text, read_tlog
 from groundstation.telemetry.trace import CORE_COLUMNS, UNITS, TraceRecorder, TraceWriter, read_trace
@@ -173,13 +176,14 @@ def _mission(tmp_path, text=None):
 
 
 def test_kinetic_energy_eq_2_14():
-    assert metrics.kinetic_energy(0.2, -0.7, 6.4, M, J) == pytest.approx(energy_by_hand(0.2, -0.7, 6.4))
+    p = VehicleParams(m=M, J=J)
+    assert lyapunov_2_14(M * 0.2, M * -0.7, J * 6.4, p) == pytest.approx(energy_by_hand(0.2, -0.7, 6.4))
     # Table 6.1 start: 0.5*2.6*(0.04+0.49) + 0.5*0.096*6.4^2 = 0.689 + 1.96608
-    assert metrics.kinetic_energy(0.2, -0.7, 6.4, M, J) == pytest.approx(2.65508, abs=1e-5)
+    assert lyapunov_2_14(M * 0.2, M * -0.7, J * 6.4, p) == pytest.approx(2.65508, abs=1e-5)
 
 
 def test_wrap_angle():
-    np.testing.assert_allclose(metrics.wrap_angle([0.0, math.pi, -math.pi, 3 * math.pi / 2, 7.0]),
+    np.testing.assert_allclose(wrap_angle([0.0, math.pi, -math.pi, 3 * math.pi / 2, 7.0]),
                                [0.0, math.pi, math.pi, -math.pi / 2, 7.0 - 2 * math.pi])
 
 
