@@ -18,12 +18,17 @@ from __future__ import annotations
 import bisect
 import math
 import time
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from links.clock import VirtualClock
+from links.endpoint import MavEndpoint
 from links.mavlink_constants import GCS_COMPID, GCS_SYSID
+from links.shaper import shapers_for
+from links.transport import memory_pair
 
 from .errors import UserError
 from .ins import make_estimator, params
@@ -298,8 +303,6 @@ def initial_for(scenario: dict) -> dict:
 
 # -- the run through the embedded vehicle ------------------------------------------------------------
 def _read_toml(path: Path) -> dict:
-    import tomllib
-
     try:
         with open(path, "rb") as f:
             return tomllib.load(f)
@@ -317,18 +320,12 @@ def bench_vehicle(vehicle: dict) -> dict:
 def run_case(case: Case, *, seed: int = 0, link_profile: str | None = "f2m-linksys",
              imu_noise: str = "thesis") -> BenchRun:
     """One emulated run of ``case``: the vehicle on a VirtualClock, MAVLink into every estimator."""
-    from links.clock import VirtualClock
-    from links.endpoint import MavEndpoint
-    from links.transport import memory_pair
-
     start = load_embedded_vehicle()
     vehicle = _read_toml(VEHICLE_FILE)
     room = _read_toml(ROOM_FILE)
     clock = VirtualClock()
     down = None
     if link_profile:
-        from links.shaper import shapers_for
-
         _up, down = shapers_for(link_profile, seed=seed)
     gs_end, veh_end = memory_pair("gs", "vehicle", shaper_ba=down)
     truth_gs, truth_veh = memory_pair("gs-truth", "vehicle-truth")

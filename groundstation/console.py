@@ -12,7 +12,9 @@ import math
 import os
 import select
 import sys
+import termios
 import threading
+import tty
 
 from rich.console import Console
 from rich.live import Live
@@ -122,9 +124,6 @@ class LiveConsole:
         self._live.start()
         self._timer = self.clock.call_every(self.period, self._refresh)
         if sys.stdin.isatty():
-            import termios
-            import tty
-
             fd = sys.stdin.fileno()
             self._saved_tty = termios.tcgetattr(fd)
             tty.setcbreak(fd)
@@ -136,8 +135,6 @@ class LiveConsole:
             self._timer.cancel()
         self._stop_keys.set()
         if self._saved_tty is not None:
-            import termios
-
             termios.tcsetattr(sys.stdin.fileno(), termios.TCSADRAIN, self._saved_tty)
             self._saved_tty = None
         if self._live is not None:

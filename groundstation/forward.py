@@ -30,8 +30,10 @@ from __future__ import annotations
 
 from links.mavlink_constants import ESTIMATOR_COMPID, GCS_COMPID, GCS_SYSID
 from links.mavlink_dialect import dialect
+from links.urls import open_endpoint
 
 from .mavlink_codec import estimate_messages
+from .pilot import pilot_for_autopilot
 
 AUTOPILOT_COMPID = 1
 ESTIMATE_PERIOD_S = 0.1
@@ -231,8 +233,6 @@ def open_forwarder(clock, source_endpoint, urls, *, autopilot, vehicle_sysid: in
     urls = list(urls or ())
     if not urls:
         return None
-    from links.urls import open_endpoint
-
     outputs = []
     try:
         for u in urls:
@@ -243,8 +243,6 @@ def open_forwarder(clock, source_endpoint, urls, *, autopilot, vehicle_sysid: in
             o.close()
         raise
     if pilot is None:
-        from .pilot import pilot_for_autopilot
-
         pilot = pilot_for_autopilot(clock, autopilot, vehicle_sysid=vehicle_sysid)
     return Forwarder(clock, source_endpoint, outputs, autopilot=autopilot, vehicle_sysid=vehicle_sysid,
                      pilot=pilot)

@@ -16,11 +16,14 @@ so a lockstep run stays exactly repeatable.
 """
 from __future__ import annotations
 
+import secrets
 from typing import Callable
 
 from links.clock import Timer
 from links.mavlink_constants import SESSION_TAG_MASK, session_of_ack_tag
 from links.mavlink_dialect import dialect
+from links.signing import load_key
+from links.transport import LinkError
 
 from .errors import UserError
 from .statustext import StatusTextAssembler
@@ -48,9 +51,6 @@ def read_signing_key(path: str | None) -> bytes | None:
     """``--signing-key FILE``: the key (links.signing.load_key), or one line naming the file (exit 2)."""
     if not path:
         return None
-    from links.signing import load_key
-    from links.transport import LinkError
-
     try:
         return load_key(path)
     except LinkError as exc:
@@ -63,8 +63,6 @@ def lockstep_session_id(seed: int) -> int:
 
 
 def random_session_id() -> int:
-    import secrets
-
     return secrets.randbits(32) or 1
 
 

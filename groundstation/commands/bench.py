@@ -3,6 +3,10 @@ from __future__ import annotations
 
 import json
 
+from links.profiles import get_profile
+
+from ..errors import UserError
+
 
 def register(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks (ins: the rotating-platform test of thesis section 6.2.1)")
@@ -25,8 +29,7 @@ def register(sub) -> None:
 
 
 def run_ins(args) -> int:
-    from ..errors import UserError
-    from .. import bench_ins as bench
+    from .. import bench_ins as bench   # in the command, not at the top: the CLI's start-up loads no estimator
 
     if args.duration is not None and not (bench.WARMUP_S + 1.0 < args.duration <= 3600.0):
         raise UserError(f"bench ins: --duration must be in ({bench.WARMUP_S + 1.0:g}, 3600] s, got {args.duration:g}")
@@ -35,8 +38,6 @@ def run_ins(args) -> int:
         raise UserError(f"bench ins: --cases takes letters from 'abc', got {args.cases!r}")
     link = None if args.link in ("none", "") else args.link
     if link is not None:
-        from links.profiles import get_profile
-
         try:
             get_profile(link)
         except KeyError as exc:   # its message names the profile and lists the known ones

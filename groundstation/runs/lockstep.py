@@ -12,9 +12,11 @@ from dataclasses import dataclass, field
 from links.clock import VirtualClock
 from links.endpoint import MavEndpoint
 from links.mavlink_constants import GCS_COMPID, GCS_SYSID
+from links.shaper import shapers_for
 from links.transport import memory_pair
 
 from ..forward import open_forwarder
+from ..supervision import Supervisor
 from .embedded import load_embedded_vehicle
 from ..vehicle_session import VehicleSession, lockstep_session_id
 from .session import attach_truth, build_session
@@ -69,8 +71,6 @@ def vehicle_spec(mission, sysid: int = 1, agent: dict | None = None) -> dict:
 
 def start_supervision(clock, ep, ap, control, mission, *, say=None, stop=None):
     """A :class:`groundstation.supervision.Supervisor` watching this run's link from now on."""
-    from ..supervision import Supervisor
-
     sup = Supervisor(clock, ep, ap, control, say=say, stop=stop)
     ap.supervisor = sup
     sup.start()
@@ -80,8 +80,6 @@ def start_supervision(clock, ep, ap, control, mission, *, say=None, stop=None):
 def make_shapers(profile: str | None, seed: int):
     if not profile or profile == "none":
         return None, None
-    from links.shaper import shapers_for
-
     return shapers_for(profile, seed)
 
 

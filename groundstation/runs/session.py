@@ -7,7 +7,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..autopilot import Autopilot, MissionExecutive
+from ..control.allocation import Allocator
+from ..control.prediction import Predictor
+from ..control.registry import make_law
+from ..delay_model import actuator_frame_wait_s, profile_uplink_mean_s
 from ..delay_model import static_delay_model  # noqa: F401  (re-exported: runs import it from here)
+from ..ins import make_estimator
+from ..latency.monitor import LatencyMonitor
 from ..telemetry.room_origin import RoomOrigin
 from .trace_stream import attach_truth  # noqa: F401  (re-exported: runs import it from here)
 
@@ -42,10 +48,6 @@ def build_session(
     compensation uses the probes' running estimates (realtime) instead of the link profile's known
     statistics (lockstep).  ``row_sink``: the autopilot streams its rows and truth samples there instead of
     keeping them (:class:`~groundstation.runs.trace_stream.TraceStream`)."""
-    from ..control.allocation import Allocator
-    from ..control.registry import make_law
-    from ..ins import make_estimator
-
     vehicle = mission.vehicle
     estimator = make_estimator(
         mission.control.get("estimator", "thesis"),
@@ -58,18 +60,12 @@ def build_session(
     allocator = Allocator.from_vehicle(vehicle, mission.vehicle_path, **({"direction": rule} if rule else {}))
     executive = MissionExecutive(mission.phases, vehicle, make_law)
     if latency_monitor is None and probe_hz:
-        from ..latency.monitor import LatencyMonitor
-
         latency_monitor = LatencyMonitor(endpoint, clock, probe_hz, target_system=target_system)
     predictor = None
     if delay_compensation and measured_delays and latency_monitor is not None and delay_model is None:
-        from ..delay_model import actuator_frame_wait_s, profile_uplink_mean_s
-
         delay_model = latency_monitor.delay_model(actuator_frame_wait_s(vehicle),
                                                   profile_uplink_mean_s(mission.link_profile))
     if delay_compensation:
-        from ..control.prediction import Predictor
-
         predictor = Predictor(vehicle, allocator)
         if delay_model is None:
             delay_model = static_delay_model(mission)

@@ -20,6 +20,8 @@ from typing import Callable
 
 import numpy as np
 
+from ..telemetry.trace import TraceWriter
+
 TRUTH_KEYS = ("x", "y", "theta", "vx", "vy", "omega", "fx_true", "fy_true")
 MAX_PENDING_ROWS = 250   # 5 s of controller steps: a truth stream that stalls longer leaves rows without truth
 _PERIOD = 2.0 * math.pi
@@ -156,8 +158,6 @@ class TraceStream:
     ``keep_rows``.  ``close()`` emits the held rows and closes the file."""
 
     def __init__(self, path=None, *, keep_rows: bool = True, expect_truth: bool = True, offset: float = 0.0) -> None:
-        from ..telemetry.trace import TraceWriter
-
         self.writer = TraceWriter(path) if path is not None else None
         self.rows: list | None = [] if keep_rows else None
         self.count = 0

@@ -26,6 +26,7 @@ from collections import Counter, defaultdict
 import numpy as np
 
 from links.mavlink_constants import ESTIMATOR_COMPID, GCS_SYSID
+from links.mavlink_dialect import dialect
 
 from .tlog import parse_mission_text, read_tlog
 from .trace import TraceRecorder
@@ -36,8 +37,6 @@ CONTROL_PERIOD_S = 0.020
 def law_names_by_id() -> dict[int, str]:
     """HOVER_LAW enum values → law names of the mission schema (``HOVER_LAW_CONSTANT_PX_REVERSE`` →
     ``constant_px``)."""
-    from links.mavlink_dialect import dialect
-
     enum = dialect().enums["HOVER_LAW"]
     out = {}
     for value, entry in enum.items():

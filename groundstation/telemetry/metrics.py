@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control.allocation import effective_direction
 from ..control.laws import lyapunov_2_14
 from ..control.state import VehicleParams
 from ..geometry import wrap_angle
@@ -314,7 +315,8 @@ def run_settings(mission) -> dict:
     ``[control].allocation_direction``, the ``HOVER_GS_ALLOC_DIRECTION`` environment variable or the vehicle
     file's ``[allocation]``), the truth overrides of the emulated vehicle, the initial state and each phase's
     law parameters."""
-    from ..control.allocation import effective_direction
+    # here, not at the top: groundstation.ins loads the Kalman filters (filterpy), which replay and report
+    # (metrics of a finished run) need none of
     from ..ins.config import merged_config
 
     control = dict(getattr(mission, "control", {}) or {})

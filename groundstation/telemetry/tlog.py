@@ -24,6 +24,8 @@ import struct
 from pathlib import Path
 from typing import Iterator
 
+from links.mavlink_dialect import dialect
+
 from .files import FLUSH_INTERVAL_S, RecordFile
 
 LINK_MAIN = 0
@@ -94,8 +96,6 @@ def read_tlog(path: str | os.PathLike) -> Iterator[tuple[float, int, object]]:
     """Yield ``(t, link, msg)`` for each record of a tlog, decoded with the project dialect (MAVLink 2 and 1).
 
     ``t`` is the timestamp in s (low link bits cleared).  Records whose frame does not decode are skipped."""
-    from links.mavlink_dialect import dialect
-
     mod = dialect()
     mav = mod.MAVLink(None, srcSystem=0, srcComponent=0, use_native=False)
     mav.robust_parsing = True

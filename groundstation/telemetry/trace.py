@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import io
+from array import array
 import math
 import os
 from pathlib import Path
@@ -224,8 +225,6 @@ def read_trace_columns(path: str | os.PathLike, *, link: dict | None = None, met
     """Read a ``trace.csv`` back as columns (an :class:`ArrayTrace`: numbers as float arrays, ``law``/``mode``
     as text), 8 bytes a number: how a realtime run computes its metrics and plots from the trace it streamed
     instead of keeping every row in memory (issue 13)."""
-    from array import array
-
     with open(path, newline="") as f:
         reader = csv.reader(f)
         header = next(reader, None) or []
