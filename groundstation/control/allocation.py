@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 import os
+from bisect import bisect_left
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -42,6 +43,7 @@ import numpy as np
 
 from ..errors import UserError
 from .calibration import read_fits, read_rudder_table, read_thrust_table
+from .tables import first_at_least, interp, interp_lazy, strictly_increasing
 
 DIRECTIONS = ("best", "hysteresis", "scaled")
 
@@ -144,14 +146,29 @@ class Allocator:
         self.horizon_s, self.reversal_s, self.esc_brake_s, self.scale = horizon_s, reversal_s, esc_brake_s, scale
         self._dir = 1.0            # current thrust direction (+1 forward, -1 reverse); see allocate()
         self.reversals = 0         # direction switches since reset()
-        self.phi_min = max(self.rows[0], self.angle[0])
-        self.phi_max = min(self.rows[-1], self.angle[-1])
+        self.phi_min = float(max(self.rows[0], self.angle[0]))     # Python floats: the per-step comparisons
+        self.phi_max = float(min(self.rows[-1], self.angle[-1]))
         # the largest |force angle| eq. 4.3 reaches within the rudder's travel (deg), for the "scaled" rule
         self.alpha_max_deg = min(abs(self.force_angle_for_rudder(self.phi_min)),
                                  abs(self.force_angle_for_rudder(self.phi_max)))
         # for the RLUT: strictly increasing angle knots of the rudder table
         keep = np.concatenate([[True], np.diff(self.angle) > 0])
         self._ang_k, self._pul_k = self.angle[keep], self.pulse[keep]
+        # the same tables as lists for the per-step scalar look-ups (control/tables.py: numpy.interp's values bit
+        # for bit, no arrays built); a table they do not fit (knots not strictly increasing, a thrust row
+        # that is not non-decreasing in force) keeps the array path
+        self._rows_l, self._forces_l, self._table_l = self.rows.tolist(), self.forces.tolist(), self.table.tolist()
+        self._ang_l, self._pul_l = self._ang_k.tolist(), self._pul_k.tolist()
+        self._pulse_l, self._angle_l = self.pulse.tolist(), self.angle.tolist()
+        self._scalar_rows = strictly_increasing(self._rows_l) and strictly_increasing(self._forces_l)
+        self._scalar_pulse = strictly_increasing(self._pulse_l)
+        self._scalar_rudder = strictly_increasing(self._ang_l)
+        self._monotone_rows = self._scalar_rows and all(
+            all(a <= b for a, b in zip(r, r[1:])) for r in self._table_l)
+        self._pos_idx = [k for k, f in enumerate(self._forces_l) if f >= 0]          # forces >= 0, ascending
+        self._neg_idx = [k for k, f in enumerate(self._forces_l) if f <= 0][::-1]    # forces <= 0, from 0 down
+        self._f_pos = [self._forces_l[k] for k in self._pos_idx]
+        self._f_neg = [-self._forces_l[k] for k in self._neg_idx]
 
     @classmethod
     def from_vehicle(cls, vehicle: dict, vehicle_path, **kw) -> "Allocator":
@@ -211,28 +228,50 @@ class Allocator:
 
     def pulse_for_rudder(self, phi_deg: float) -> float:
         """Rudder table, angle → pulse, linear interpolation (§4.3.1), clamped to the servo range."""
-        p = float(np.interp(phi_deg, self._ang_k, self._pul_k))
+        if self._scalar_rudder:
+            p = float(interp(phi_deg, self._ang_l, self._pul_l))
+        else:
+            p = float(np.interp(phi_deg, self._ang_k, self._pul_k))
         return min(self.pulse_max, max(self.pulse_min, p))
 
     def rudder_for_pulse(self, pulse_us: float) -> float:
         """Rudder table, pulse → angle (the RLUT side)."""
+        if self._scalar_pulse:
+            return float(interp(pulse_us, self._pulse_l, self._angle_l))
         return float(np.interp(pulse_us, self.pulse, self.angle))
+
+    def _row_weights(self, phi_deg: float) -> tuple[int, float]:
+        """The thrust table's rows i, i + 1 around rudder φ (clamped to the table) and the weight w of row i + 1."""
+        rows = self._rows_l
+        phi = min(rows[-1], max(rows[0], phi_deg))
+        k = bisect_left(rows, phi) if self._scalar_rows else int(np.searchsorted(self.rows, phi))
+        i = min(max(k - 1, 0), len(rows) - 2)
+        return i, (phi - rows[i]) / (rows[i + 1] - rows[i])
 
     def _row_curve(self, phi_deg: float) -> np.ndarray:
         """The thrust table's RPM-vs-force curve at rudder φ: linear interpolation between the two rows."""
-        phi = min(self.rows[-1], max(self.rows[0], phi_deg))
-        i = int(np.clip(np.searchsorted(self.rows, phi) - 1, 0, len(self.rows) - 2))
-        w = (phi - self.rows[i]) / (self.rows[i + 1] - self.rows[i])
+        i, w = self._row_weights(phi_deg)
         return (1 - w) * self.table[i] + w * self.table[i + 1]
+
+    def _row_value(self, phi_deg: float):
+        """``k -> _row_curve(phi_deg)[k]``, each value computed as the array expression computes it."""
+        i, w = self._row_weights(phi_deg)
+        a, b, u = self._table_l[i], self._table_l[i + 1], 1 - w
+        return lambda k: u * a[k] + w * b[k]
 
     def rpm_for(self, phi_deg: float, force_line_N: float) -> float:
         """Bilinear lookup of the 2-D thrust table (14 × 161), clipped to ±rpm_max."""
-        rpm = float(np.interp(force_line_N, self.forces, self._row_curve(phi_deg)))
+        if self._scalar_rows:
+            rpm = float(interp_lazy(force_line_N, self._forces_l, self._row_value(phi_deg)))
+        else:
+            rpm = float(np.interp(force_line_N, self.forces, self._row_curve(phi_deg)))
         return min(self.rpm_max, max(-self.rpm_max, rpm))
 
     def force_for(self, phi_deg: float, rpm: float) -> float:
         """The RLUT: the signed force along the rudder line for this RPM at rudder φ (the inverse of
         :meth:`rpm_for`; on saturated plateaus, the least force that needs that RPM)."""
+        if self._monotone_rows and rpm == rpm:
+            return self._force_for_monotone(phi_deg, rpm)
         curve = self._row_curve(phi_deg)
         if rpm == 0:
             return 0.0
@@ -254,6 +293,31 @@ class Allocator:
             return 0.0
         return -float(f[k - 1] + (f[k] - f[k - 1]) * (-rpm - c[k - 1]) / (c[k] - c[k - 1]))
 
+    def _force_for_monotone(self, phi_deg: float, rpm: float) -> float:
+        """:meth:`force_for` on a table whose rows never fall with force: the row curve is then non-decreasing
+        (the weights are >= 0 and rounding keeps order), so its running maximum is itself and the search asks
+        only O(log n) of its values; the same operations give the same bits."""
+        if rpm == 0:
+            return 0.0
+        c_at = self._row_value(phi_deg)
+        if rpm > 0:
+            idx, f = self._pos_idx, self._f_pos
+            k = first_at_least(len(idx), lambda j: c_at(idx[j]), rpm)
+            if k >= len(idx):
+                return float(f[-1])
+            if k == 0:
+                return 0.0
+            c0, c1 = c_at(idx[k - 1]), c_at(idx[k])
+            return float(f[k - 1] + (f[k] - f[k - 1]) * (rpm - c0) / (c1 - c0))
+        idx, f = self._neg_idx, self._f_neg
+        k = first_at_least(len(idx), lambda j: -c_at(idx[j]), -rpm)
+        if k >= len(idx):
+            return -float(f[-1])
+        if k == 0:
+            return 0.0
+        c0, c1 = -c_at(idx[k - 1]), -c_at(idx[k])
+        return -float(f[k - 1] + (f[k] - f[k - 1]) * (-rpm - c0) / (c1 - c0))
+
     # ------------------------------------------------------------------ LUT and RLUT
     def allocate(self, fx: float, fy: float) -> Allocation:
         """LUT: body force (N) → (pulse µs, signed RPM), with the RLUT's applied force.  Chooses the thrust
@@ -272,7 +336,9 @@ class Allocator:
                 self._dir = -self._dir
                 self.reversals += 1
                 stay = other
-            return stay if self.angle_mode == "project" else self.lut(fx, fy, self._dir)
+            if self.angle_mode == "project" or self.phi_min < stay.rudder_deg < self.phi_max:
+                return stay     # the rudder was not clipped: both angle modes give this same result
+            return self.lut(fx, fy, self._dir)
         h = self.hysteresis_N
         if self.direction == "scaled":
             h = scaled_hysteresis_N(fx, fy, self.hysteresis_N, self.scale, self.alpha_max_deg)
@@ -303,9 +369,10 @@ class Allocator:
         phi = float(phi)
         dead = mag <= self.dead_zone
         f_line = 0.0 if dead else sign * mag
-        if abs(f_line) > self.forces[-1]:
+        f_top = self._forces_l[-1]
+        if abs(f_line) > f_top:
             sat = True
-            f_line = math.copysign(float(self.forces[-1]), f_line)
+            f_line = math.copysign(f_top, f_line)
         pulse = self.pulse_for_rudder(phi)
         rpm = 0.0 if dead else self.rpm_for(phi, f_line)
         if abs(rpm) >= self.rpm_max - 1e-6 and not dead:

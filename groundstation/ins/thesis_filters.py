@@ -27,8 +27,10 @@ from .equations import (cricket_heading, cricket_heading_variance, heading_proce
 from .estimate import NavEstimate, output_at_reference_point
 
 _H1 = np.array([[1.0, 0.0]])
-_IX1 = np.ix_((0, 5), (0, 5))
-_IX2 = np.ix_((1, 2, 3, 4, 6, 7), (1, 2, 3, 4, 6, 7))
+# flat indices (8x8, row-major, COV_STATES order) of the heading filter's (theta, bg) and the velocity/position
+# filter's (vx, vy, x, y, bax, bay) blocks in NavEstimate.cov
+_COV1 = np.array([r * 8 + c for r in (0, 5) for c in (0, 5)])
+_COV2 = np.array([r * 8 + c for r in (1, 2, 3, 4, 6, 7) for c in (1, 2, 3, 4, 6, 7)])
 
 
 def small_inverse(S: np.ndarray) -> np.ndarray:
@@ -296,11 +298,12 @@ class ThesisChain:
         vy = self.vy - float(x2[1])
         x = self.x - float(x2[2])
         y = self.y - float(x2[3])
-        cov = np.zeros((8, 8))
+        cov = np.zeros(64)
         # COV_STATES order: theta, vx, vy, x, y, bg, bax, bay
-        cov[_IX1] = P1
-        cov[_IX2] = P2
-        valid = bool(np.all(np.isfinite(cov)) and math.isfinite(theta) and math.isfinite(x) and self.t is not None)
+        cov[_COV1] = P1.ravel()
+        cov[_COV2] = P2.ravel()
+        cov = cov.reshape(8, 8)
+        valid = bool(np.isfinite(cov).all() and math.isfinite(theta) and math.isfinite(x) and self.t is not None)
         return output_at_reference_point(self.t if self.t is not None else 0.0, theta, vx, vy, x, y, omega,
                                          self.geom.imu_mount, bg, (float(x2[4]), float(x2[5])), cov, valid)
 

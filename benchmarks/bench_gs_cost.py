@@ -1,0 +1,193 @@
+"""Ground-station cost per HIGHRES_IMU and per control step in lockstep, beside a naive yardstick (issue 16 goal 3:
+both <= 0.2 ms p99).
+
+One lockstep mission (real fidelity, default ``default``) is flown as ``hover-gs sim`` flies it (the tlog's
+records and the trace included), with two timers on the ground station's side:
+
+* per HIGHRES_IMU: the ground-station endpoint's receipt of the frame (pymavlink decode, the tlog write, the
+  codec's decode, the INS step: everything the GS does for that frame, ``MavEndpoint._on_bytes``);
+* per control step: ``Autopilot._step`` (estimate, prediction when on, law, allocation, HOVER_ACTUATOR_CMD
+  packed and written, the step published to the trace and the tlog's records), and the same less the
+  listeners (``Autopilot._publish``: the trace row and the tlog's four records, off the control path).
+
+Beside them in the same run, each right after the real call it is compared with (the same machine state), the
+yardstick: per HIGHRES_IMU, pymavlink's decode of the same frame and two filterpy KalmanFilter predicts (a
+2-state and a 6-state filter); per control step a law (eq. 2.16, zero velocity), one ``np.interp`` look-up in a
+thrust-table row and a HOVER_ACTUATOR_CMD pack; and their sum, step plus the latest sample (the "naive GS
+cycle" once measured at p50 109 µs, p99 165 µs).  Each figure is the time of one call (``time.perf_counter``), p50 and p99 over the run.
+
+    python benchmarks/bench_gs_cost.py [--mission default] [--json]
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import gc
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from groundstation import autopilot as autopilot_mod  # noqa: E402  (after the path: run from a checkout)
+from groundstation.control.allocation import Allocator  # noqa: E402
+from groundstation.control.laws import zero_velocity_2_16  # noqa: E402
+from groundstation.control.state import VehicleParams  # noqa: E402
+from groundstation.ins.thesis_filters import KalmanFilter  # noqa: E402
+from groundstation.mission import find_mission, load_mission  # noqa: E402
+from groundstation.runs.lockstep import run_lockstep  # noqa: E402
+from groundstation.telemetry.tlog import TlogWriter  # noqa: E402
+from links import endpoint as endpoint_mod  # noqa: E402
+from links.mavlink_dialect import dialect  # noqa: E402
+
+GOAL_MS = 0.2
+HIGHRES_IMU_ID = 105
+
+
+def _msg_id(frame: bytes) -> int:
+    return frame[7] | frame[8] << 8 | frame[9] << 16 if frame[0] == 0xFD else frame[5]
+
+
+class Yardstick:
+    """The naive ground station, run beside the real one on the same frames in the same process, each call
+    right after the real call it is compared with (the same machine state, load and caches)."""
+
+    def __init__(self, mission) -> None:
+        self.mav = dialect().MAVLink(None, srcSystem=255, srcComponent=190)
+        self.p = VehicleParams.from_vehicle(mission.vehicle)
+        alloc = Allocator.from_vehicle(mission.vehicle, mission.vehicle_path)
+        self.row = np.asarray(alloc.table[len(alloc.table) // 2], float)
+        self.forces = np.asarray(alloc.forces, float)
+        dt = 0.0065536
+        self.kf1 = KalmanFilter(dim_x=2, dim_z=1)
+        self.kf1.F = np.array([[1.0, dt], [0.0, 1.0]])
+        self.kf1.Q = np.diag([1e-6, 1e-9])
+        self.kf2 = KalmanFilter(dim_x=6, dim_z=2)
+        self.kf2.F = np.eye(6)
+        self.kf2.F[0, 4] = self.kf2.F[1, 5] = self.kf2.F[2, 0] = self.kf2.F[3, 1] = dt
+        self.kf2.Q = np.eye(6) * 1e-6
+        self.msg = None
+        self.seq = 0
+        self.sample, self.step, self.cycle = [], [], []
+        self._last_sample = 0.0
+
+    def on_frame(self, frame: bytes) -> None:
+        """pymavlink's decode of the HIGHRES_IMU frame and two filterpy predicts."""
+        pc = time.perf_counter
+        t0 = pc()
+        self.msg = self.mav.decode(bytearray(frame))
+        self.kf1.predict()
+        self.kf2.predict()
+        self._last_sample = pc() - t0
+        self.sample.append(self._last_sample)
+
+    def on_step(self) -> None:
+        """A law (eq. 2.16), one np.interp in a thrust-table row, a HOVER_ACTUATOR_CMD pack."""
+        msg = self.msg
+        if msg is None:
+            return
+        p = self.p
+        pc = time.perf_counter
+        t0 = pc()
+        fx, fy = zero_velocity_2_16(p.m * msg.xacc * 0.01, p.m * msg.yacc * 0.01, 0.0, p, 1.0, 2.5)
+        rpm = float(np.interp(fx, self.forces, self.row))
+        self.seq = (self.seq + 1) & 0xFFFF
+        self.mav.hover_actuator_cmd_encode(int(msg.time_usec), 1, 1, self.seq, 1500.0, rpm, 1, 0).pack(self.mav)
+        dt = pc() - t0
+        self.step.append(dt)
+        self.cycle.append(self._last_sample + dt)
+
+
+def fly(mission, tlog_path, yard: Yardstick) -> tuple[list, list, list]:
+    """One lockstep run with the timers (and the yardstick beside each timed call); returns the IMU costs, the
+    step costs and the step costs less the listeners (the trace and the tlog's records), all s."""
+    imu_cost, step_cost, publish_cost = [], [], []
+    pc = time.perf_counter
+    on_bytes = endpoint_mod.MavEndpoint._on_bytes
+    step = autopilot_mod.Autopilot._step
+    publish = getattr(autopilot_mod.Autopilot, "_publish", None)   # None: a tree before telemetry subscribed
+
+    def timed_on_bytes(self, data):
+        if self.name != "gs" or len(data) < 10 or _msg_id(data) != HIGHRES_IMU_ID:
+            return on_bytes(self, data)
+        t0 = pc()
+        on_bytes(self, data)
+        imu_cost.append(pc() - t0)
+        yard.on_frame(data)
+
+    def timed_step(self):
+        t0 = pc()
+        step(self)
+        step_cost.append(pc() - t0)
+        yard.on_step()
+
+    def timed_publish(self, s):
+        t0 = pc()
+        publish(self, s)
+        publish_cost.append(pc() - t0)
+
+    endpoint_mod.MavEndpoint._on_bytes = timed_on_bytes
+    autopilot_mod.Autopilot._step = timed_step
+    if publish is not None:
+        autopilot_mod.Autopilot._publish = timed_publish
+    tlog = TlogWriter(tlog_path)     # as hover-gs sim writes it
+    try:
+        run_lockstep(mission, delay_compensation=bool(mission.control.get("delay_compensation", False)),
+                     link_profile=mission.link_profile, on_raw=lambda t, buf, link=0: tlog.write(t, buf, link))
+    finally:
+        tlog.close()
+        endpoint_mod.MavEndpoint._on_bytes = on_bytes
+        autopilot_mod.Autopilot._step = step
+        if publish is not None:
+            autopilot_mod.Autopilot._publish = publish
+    # every step published once (a supervisor's safe-hold step publishes nothing: it has no law step)
+    control = [s - p for s, p in zip(step_cost, publish_cost)] if len(publish_cost) == len(step_cost) else []
+    return imu_cost, step_cost, control
+
+
+def pct(v: list, q: float) -> float:
+    return 1e6 * float(np.percentile(np.asarray(v), q))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--mission", default="default")
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args()
+    mission = load_mission(find_mission(a.mission))
+    mission = dataclasses.replace(mission, fidelity="real")
+    gc.collect()
+    yard = Yardstick(mission)
+    with tempfile.TemporaryDirectory(prefix="bench-gs-cost-") as tmp:
+        imu, steps, control = fly(mission, Path(tmp) / "telemetry.tlog", yard)
+    y_sample, y_step, y_cycle = yard.sample, yard.step, yard.cycle
+    rows = [("GS per HIGHRES_IMU (decode -> INS)", imu),
+            ("GS per control step (estimate -> command + trace, tlog)", steps),
+            ("GS per control step less its listeners (trace, tlog)", control),
+            ("yardstick per sample (parse + 2 predicts)", y_sample),
+            ("yardstick per step (law + look-up + pack)", y_step),
+            ("yardstick cycle (parse + 2 predicts + law + look-up + pack)", y_cycle)]
+    rows = [(name, v) for name, v in rows if v]
+    out = {name: {"n": len(v), "p50_us": pct(v, 50), "p99_us": pct(v, 99)} for name, v in rows}
+    if a.json:
+        print(json.dumps(out))
+        return
+    print(f"ground-station cost in lockstep, mission {a.mission} (real fidelity), goal p99 <= {GOAL_MS * 1e3:.0f} µs")
+    print(f"{'':62s} {'n':>6s} {'p50 µs':>8s} {'p99 µs':>8s} {'p99/goal':>9s}")
+    for name, v in rows:
+        r = out[name]
+        print(f"{name:62s} {r['n']:6d} {r['p50_us']:8.1f} {r['p99_us']:8.1f} {r['p99_us'] / (GOAL_MS * 1e3):9.2f}")
+    cyc = out[rows[-1][0]]
+    for name, v in rows[:-3]:
+        r = out[name]
+        print(f"{name}: p50 {r['p50_us'] / cyc['p50_us']:.2f}x, p99 {r['p99_us'] / cyc['p99_us']:.2f}x the yardstick cycle")
+
+
+if __name__ == "__main__":
+    main()
