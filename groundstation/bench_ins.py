@@ -32,8 +32,8 @@ from links.transport import memory_pair
 
 from .errors import UserError
 from .ins import make_estimator, params
-from .ins.equations import rotate_body_to_room, wrap_angle
-from .ins.estimate import NavEstimate, extrapolate
+from .ins.equations import extrapolate, rotate_body_to_room, wrap_angle
+from .ins.estimate import NavEstimate
 from .mavlink_codec import feed_ins
 from .runs.embedded import load_embedded_vehicle   # the one finder of the plugin (docs/design.md)
 

@@ -11,6 +11,7 @@ import numpy as np
 
 from ..geometry import rotate_body_to_room, wrap_angle  # noqa: F401  (B(theta) of eq. 3.6 and the wrap: shared)
 from . import params
+from .estimate import NavEstimate
 
 
 def heading_step(theta: float, w_prev: float, w_now: float, dt: float) -> float:
@@ -180,3 +181,34 @@ def cricket_heading_variance(r_fix: float, la: tuple[float, float], lb: tuple[fl
     across the baseline |la - lb|, so the small-angle heading variance is 2 r_fix / |la - lb|^2."""
     base2 = (la[0] - lb[0]) ** 2 + (la[1] - lb[1]) ** 2
     return 2.0 * r_fix / base2
+
+
+# -- the chains' IMU-point state as the estimate of the reference point --------------------------------------
+def output_at_reference_point(t, theta, vxi, vyi, x, y, omega, mount, gyro_bias, accel_bias, cov, valid):
+    """NavEstimate of the centre of mass from the IMU point's state (lever arm ``mount``, body m)."""
+    mx, my = rotate_body_to_room(theta, mount[0], mount[1])
+    xc = x - mx
+    yc = y - my
+    # v_cm = v_imu - omega x (B mount), 2-D cross product omega x (a, b) = omega (-b, a)
+    vxc = vxi + omega * my
+    vyc = vyi - omega * mx
+    c = math.cos(theta)
+    s = math.sin(theta)
+    return NavEstimate(t=t, x=xc, y=yc, theta=wrap_angle(theta), vx=c * vxc + s * vyc,
+                       vy=-s * vxc + c * vyc, omega=omega, vx_inertial=vxc, vy_inertial=vyc,
+                       gyro_bias=gyro_bias, accel_bias=accel_bias, cov=cov, valid=valid)
+
+
+def extrapolate(e: NavEstimate, t: float, ax: float, ay: float, mount) -> NavEstimate:
+    """Carry ``e`` forward to ``t`` with its rate, velocity and the latest specific force (a few ms)."""
+    d = t - e.t
+    theta = e.theta + e.omega * d
+    fx, fy = rotate_body_to_room(e.theta, ax - e.accel_bias[0], ay - e.accel_bias[1])
+    vxi = e.vx_inertial + fx * d
+    vyi = e.vy_inertial + fy * d
+    x = e.x + e.vx_inertial * d + 0.5 * fx * d * d
+    y = e.y + e.vy_inertial * d + 0.5 * fy * d * d
+    c, s = math.cos(theta), math.sin(theta)
+    return NavEstimate(t=t, x=x, y=y, theta=wrap_angle(theta), vx=c * vxi + s * vyi, vy=-s * vxi + c * vyi,
+                       omega=e.omega, vx_inertial=vxi, vy_inertial=vyi, gyro_bias=e.gyro_bias,
+                       accel_bias=e.accel_bias, cov=e.cov, valid=e.valid)

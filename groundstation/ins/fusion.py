@@ -20,8 +20,8 @@ from typing import Protocol
 
 from ..errors import UserError
 from .config import Geometry, merged_config
-from .equations import gyro_model_inverse_step
-from .estimate import NavEstimate, extrapolate
+from .equations import extrapolate, gyro_model_inverse_step
+from .estimate import NavEstimate
 from .windowed_fix import WindowedMultilateration
 
 

@@ -27,8 +27,9 @@ import numpy as np
 
 from .config import Geometry
 from .equations import (cone_angle_ratio, cricket_heading, gyro_model_inverse_noise_gain, heading_step,
-                        magnetometer_aid, mechanization_step, rotate_body_to_room, slant_range, wrap_angle)
-from .estimate import NavEstimate, output_at_reference_point
+                        magnetometer_aid, mechanization_step, output_at_reference_point, rotate_body_to_room,
+                        slant_range, wrap_angle)
+from .estimate import NavEstimate
 
 TH, VX, VY, RX, RY, BG, BAX, BAY, NX, NY = range(10)
 N_BASE = 8          # states without the room-frame acceleration errors (COV_STATES order)

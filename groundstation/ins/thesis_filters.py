@@ -24,7 +24,8 @@ from .config import Geometry
 from .equations import (cricket_heading, cricket_heading_variance, heading_process_noise, heading_step,
                         magnetometer_aid, mechanization_step, rotate_body_to_room,
                         velocity_process_noise, velocity_transition, wrap_angle)
-from .estimate import NavEstimate, output_at_reference_point
+from .equations import output_at_reference_point
+from .estimate import NavEstimate
 
 _H1 = np.array([[1.0, 0.0]])
 # flat indices (8x8, row-major, COV_STATES order) of the heading filter's (theta, bg) and the velocity/position
