@@ -31,8 +31,9 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from groundstation.ins import bench  # noqa: E402
-from groundstation.ins.equations import rotate_body_to_room, wrap_angle  # noqa: E402
+from groundstation import bench_ins as bench  # noqa: E402
+from groundstation.geometry import rotate_body_to_room, wrap_angle  # noqa: E402
+from groundstation.mavlink_codec import INS_MESSAGES, feed_ins  # noqa: E402
 
 TIMINGS = ("umd-slots", "mit-stock")
 
@@ -100,19 +101,10 @@ def platform_run(timing: str, seed: int, duration: float, printed: bool = False)
     return out
 
 
-class _TrueTrack:
-    """An INS that is the truth: what the window's fixes are worth without the INS's track error."""
-
-    chain = None
-
-    def __init__(self, truth):
-        self.truth = truth
-
-    def pose_at(self, t):
-        p = truth_at(self.truth, t)
-        return None if p is None else (p[2], p[0], p[1])
-
-    track_at = pose_at
+def true_pose(truth, t):
+    """An INS that is the truth, (theta, x, y) at ``t``: what the window's fixes are worth without its track error."""
+    p = truth_at(truth, t)
+    return None if p is None else (p[2], p[0], p[1])
 
 
 def true_track_window(run, arms) -> float:
@@ -122,10 +114,9 @@ def true_track_window(run, arms) -> float:
 
     w = WindowedMultilateration(merged_config({"cricket_window": True}, "thesis"),
                                 geometry_from(bench.bench_vehicle(bench._read_toml(bench.VEHICLE_FILE)), run._room))
-    hist = _TrueTrack(run.truth)
     for k, e in run.events:
         if k == 2 and e[0] in arms:
-            w.add(e[0], e[1], list(zip(e[2], e[3])), hist)
+            w.add(e[0], e[1], list(zip(e[2], e[3])), true_pose(run.truth, e[1]))
     err = fix_errors([(u, t, x, y) for (u, t, x, y, *_r) in w.fixes], run.truth, arms, bench.WARMUP_S)
     return 100 * float(np.sqrt(np.mean(err ** 2))) if len(err) else float("nan")
 
@@ -155,21 +146,13 @@ def flight_run(timing: str, seed: int, mission_name: str) -> dict:
     def on_raw(t, buf, link):
         for msg in parser.parse_buffer(buf) or ():
             kind = msg.get_type()
-            if kind == "HIGHRES_IMU":
-                mag = (msg.xmag, msg.ymag, msg.zmag) if msg.fields_updated & 0x1C0 else None
+            if kind in INS_MESSAGES:
+                if kind == "HOVER_CRICKET_FIX" and msg.valid:
+                    fixes.append((msg.unit_id, msg.time_usec * 1e-6, msg.x, msg.y))
                 for e in (est, ekf):
-                    e.on_imu(msg.time_usec * 1e-6, (msg.xacc, msg.yacc, msg.zacc), (msg.xgyro, msg.ygyro, msg.zgyro),
-                             mag)
-                ekf_pos.append(ekf.estimate())
-            elif kind == "HOVER_CRICKET_FIX" and msg.valid:
-                fixes.append((msg.unit_id, msg.time_usec * 1e-6, msg.x, msg.y))
-                for e in (est, ekf):
-                    e.on_cricket_fix(msg.unit_id, msg.time_usec * 1e-6, msg.x, msg.y, msg.z)
-            elif kind == "HOVER_CRICKET_RANGES":
-                n = msg.count
-                for e in (est, ekf):
-                    e.on_cricket_ranges(msg.unit_id, msg.time_usec * 1e-6, tuple(msg.beacon_id[:n]),
-                                        tuple(msg.range_m[:n]))
+                    feed_ins(e, msg, kind)
+                if kind == "HIGHRES_IMU":
+                    ekf_pos.append(ekf.estimate())
             elif kind == "HOVER_SIM_TRUTH":
                 truth.append((msg.time_usec * 1e-6, msg.x, msg.y, msg.theta))
 

@@ -1,7 +1,7 @@
 """``--forward URL`` (MAVProxy's ``--out``), both ways.
 
 Down, to every forward client: the vehicle's stream as received, the ground station's own HEARTBEAT, and its
-estimate (telemetry/estimate_messages.py: ATTITUDE, LOCAL_POSITION_NED, GLOBAL_POSITION_INT with the room
+estimate (mavlink_codec.py: ATTITUDE, LOCAL_POSITION_NED, GLOBAL_POSITION_INT with the room
 origin) sent as coming from the vehicle's system id with component 191 (MAV_COMP_ID_ONBOARD_COMPUTER, the
 convention for a companion estimator), so a ground control station shows them on the vehicle.
 
@@ -28,11 +28,13 @@ Up, what a client sends is routed by :func:`client_route`, never around the grou
 """
 from __future__ import annotations
 
+from links.mavlink_constants import ESTIMATOR_COMPID, GCS_COMPID, GCS_SYSID
 from links.mavlink_dialect import dialect
+from links.urls import open_endpoint
 
-from .telemetry.estimate_messages import estimate_messages
+from .mavlink_codec import estimate_messages
+from .pilot import pilot_for_autopilot
 
-ESTIMATOR_COMPID = 191
 AUTOPILOT_COMPID = 1
 ESTIMATE_PERIOD_S = 0.1
 
@@ -87,7 +89,7 @@ class Forwarder:
         self.pilot = pilot              # a groundstation.pilot.PilotInput, or None (pilot messages dropped)
         self.vehicle_sysid = vehicle_sysid
         mod = dialect()
-        self._gcs = mod.MAVLink(None, srcSystem=255, srcComponent=190)
+        self._gcs = mod.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
         self._est = mod.MAVLink(None, srcSystem=vehicle_sysid, srcComponent=ESTIMATOR_COMPID)
         self._veh = mod.MAVLink(None, srcSystem=vehicle_sysid, srcComponent=AUTOPILOT_COMPID)
         self._relay = {}                # (sysid, compid) -> packer for client frames relayed to the vehicle
@@ -98,6 +100,8 @@ class Forwarder:
         self.refused_actuator = 0       # HOVER_ACTUATOR_CMD from clients, dropped
         self.mission_refused = 0        # mission-protocol requests answered MAV_MISSION_UNSUPPORTED
         self.pilot_messages = 0
+        self._est_latest = None         # the estimate of the autopilot's latest control step
+        autopilot.subscribe(self._on_step)
         source_endpoint.on_message(self._on_vehicle_message)
         for out in self.outputs:
             out.on_message(lambda msg, t_rx, out=out: self._on_client_message(out, msg, t_rx))
@@ -125,12 +129,16 @@ class Forwarder:
         self._write(self._pack(self._gcs, self._gcs.heartbeat_encode(
             m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, m.MAV_STATE_ACTIVE)))
 
+    def _on_step(self, step) -> None:
+        """The autopilot's listener: keep the step's estimate for the next ESTIMATE_PERIOD_S send."""
+        self._est_latest = step.est
+
     def _estimates(self) -> None:
-        if not self.ap.rows:
+        e = self._est_latest
+        if e is None:
             return
-        r = self.ap.rows[-1]
-        for msg in estimate_messages(self._est, int(self.clock.now() * 1000), r.est_x, r.est_y, r.est_theta,
-                                     r.est_vx, r.est_vy, r.est_omega, getattr(self.ap, "room_origin", None)):
+        for msg in estimate_messages(self._est, int(self.clock.now() * 1000), e.x, e.y, e.theta, e.vx, e.vy,
+                                     e.omega, getattr(self.ap, "room_origin", None)):
             self._write(self._pack(self._est, msg))
 
     # -- up ------------------------------------------------------------------------------------------
@@ -207,6 +215,7 @@ class Forwarder:
         for t in self._timers:
             t.cancel()
         self._timers = []
+        self.ap.unsubscribe(self._on_step)
         if self.pilot is not None and hasattr(self.pilot, "close"):
             self.pilot.close()
         for out in self.outputs:
@@ -224,20 +233,16 @@ def open_forwarder(clock, source_endpoint, urls, *, autopilot, vehicle_sysid: in
     urls = list(urls or ())
     if not urls:
         return None
-    from links.urls import open_endpoint
-
     outputs = []
     try:
         for u in urls:
-            outputs.append(open_endpoint(u, clock, role="gs", src_system=255, src_component=190,
+            outputs.append(open_endpoint(u, clock, role="gs", src_system=GCS_SYSID, src_component=GCS_COMPID,
                                          sysid=vehicle_sysid))
     except BaseException:
         for o in outputs:
             o.close()
         raise
     if pilot is None:
-        from .pilot import pilot_for_autopilot
-
         pilot = pilot_for_autopilot(clock, autopilot, vehicle_sysid=vehicle_sysid)
     return Forwarder(clock, source_endpoint, outputs, autopilot=autopilot, vehicle_sysid=vehicle_sysid,
                      pilot=pilot)

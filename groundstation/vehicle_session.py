@@ -16,10 +16,14 @@ so a lockstep run stays exactly repeatable.
 """
 from __future__ import annotations
 
+import secrets
 from typing import Callable
 
 from links.clock import Timer
+from links.mavlink_constants import SESSION_TAG_MASK, session_of_ack_tag
 from links.mavlink_dialect import dialect
+from links.signing import load_key
+from links.transport import LinkError
 
 from .errors import UserError
 from .statustext import StatusTextAssembler
@@ -47,9 +51,6 @@ def read_signing_key(path: str | None) -> bytes | None:
     """``--signing-key FILE``: the key (links.signing.load_key), or one line naming the file (exit 2)."""
     if not path:
         return None
-    from links.signing import load_key
-    from links.transport import LinkError
-
     try:
         return load_key(path)
     except LinkError as exc:
@@ -62,8 +63,6 @@ def lockstep_session_id(seed: int) -> int:
 
 
 def random_session_id() -> int:
-    import secrets
-
     return secrets.randbits(32) or 1
 
 
@@ -120,7 +119,7 @@ class VehicleSession:
             if msg.target_system in (0, self.ep.mav.srcSystem) and \
                     msg.target_component in (0, self.ep.mav.srcComponent):
                 if msg.command == M.MAV_CMD_HOVER_CONTROL_SESSION and \
-                        (msg.result_param2 >> 8) & 0x7FFFFF != self.session_id & 0x7FFFFF:
+                        session_of_ack_tag(msg.result_param2) != self.session_id & SESSION_TAG_MASK:
                     return      # the answer to another process with our system and component ids
                 self.acks[msg.command] = msg
                 if self.reopening:

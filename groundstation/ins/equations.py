@@ -9,48 +9,32 @@ import math
 
 import numpy as np
 
+from ..geometry import rotate_body_to_room, wrap_angle  # noqa: F401  (B(theta) of eq. 3.6 and the wrap: shared)
 from . import params
-
-TWO_PI = 2.0 * math.pi
-
-
-def wrap_angle(a: float) -> float:
-    """Angle in (-pi, pi]."""
-    a = math.fmod(a + math.pi, TWO_PI)
-    if a <= 0.0:
-        a += TWO_PI
-    return a - math.pi
+from .estimate import NavEstimate
 
 
-def rotate_body_to_room(theta: float, bx: float, by: float) -> tuple[float, float]:
-    """B(theta) of eq. 3.6 applied to a body vector: room = B(theta) body."""
-    c = math.cos(theta)
-    s = math.sin(theta)
-    return c * bx - s * by, s * bx + c * by
+def heading_step(theta: float, w_prev: float, w_now: float, dt: float) -> float:
+    """Eq. 3.42, the heading: theta(t_k) = theta(t_k-1) + dt (w(t_k-1) + w(t_k)) / 2, the line-segment integral
+    of the Z gyro rate ``w`` (rad/s) over one step ``dt`` (s)."""
+    return theta + 0.5 * dt * (w_now + w_prev)
 
 
-def mechanization_step(theta: float, vx: float, vy: float, x: float, y: float,
-                       w_prev: float, w_now: float,
+def mechanization_step(vx: float, vy: float, x: float, y: float,
                        fx_prev: float, fy_prev: float, fx_now: float, fy_now: float,
-                       dt: float) -> tuple[float, float, float, float, float]:
-    """Eq. 3.42: line-segment integrals of the IMU samples over one step ``dt``.
+                       dt: float) -> tuple[float, float, float, float]:
+    """Eq. 3.42, velocity and position: line-segment integrals of the specific force over one step ``dt``.
 
-    ``w`` is the Z gyro rate; ``f`` the specific force already resolved in the room frame,
-    f = B(theta) F (the caller resolves F at the step's two ends).  Returns (theta, vx, vy, x, y) at t_k.
+    ``f`` is the specific force already resolved in the room frame, f = B(theta) F (the caller resolves F at the
+    step's two ends with the headings of :func:`heading_step`).  Returns (vx, vy, x, y) at t_k.
     """
     h = 0.5 * dt
-    theta_k = theta + h * (w_now + w_prev)
     vx_k = vx + h * (fx_now + fx_prev)
     vy_k = vy + h * (fy_now + fy_prev)
     c = dt * dt / 6.0
     x_k = x + vx * dt + c * (fx_now + 2.0 * fx_prev)
     y_k = y + vy * dt + c * (fy_now + 2.0 * fy_prev)
-    return theta_k, vx_k, vy_k, x_k, y_k
-
-
-def heading_transition(dt: float) -> tuple[tuple[float, float], tuple[float, float]]:
-    """Discrete heading error model of section 5.4.5 (from eq. 3.31): Phi1 = [[1, dt], [0, 1]]."""
-    return ((1.0, dt), (0.0, 1.0))
+    return vx_k, vy_k, x_k, y_k
 
 
 # flat indices (6x6, row-major) of Phi2's entries that vary with theta and dt: (2,0), (3,1), rows 0-3 x cols 4-5
@@ -197,3 +181,34 @@ def cricket_heading_variance(r_fix: float, la: tuple[float, float], lb: tuple[fl
     across the baseline |la - lb|, so the small-angle heading variance is 2 r_fix / |la - lb|^2."""
     base2 = (la[0] - lb[0]) ** 2 + (la[1] - lb[1]) ** 2
     return 2.0 * r_fix / base2
+
+
+# -- the chains' IMU-point state as the estimate of the reference point --------------------------------------
+def output_at_reference_point(t, theta, vxi, vyi, x, y, omega, mount, gyro_bias, accel_bias, cov, valid):
+    """NavEstimate of the centre of mass from the IMU point's state (lever arm ``mount``, body m)."""
+    mx, my = rotate_body_to_room(theta, mount[0], mount[1])
+    xc = x - mx
+    yc = y - my
+    # v_cm = v_imu - omega x (B mount), 2-D cross product omega x (a, b) = omega (-b, a)
+    vxc = vxi + omega * my
+    vyc = vyi - omega * mx
+    c = math.cos(theta)
+    s = math.sin(theta)
+    return NavEstimate(t=t, x=xc, y=yc, theta=wrap_angle(theta), vx=c * vxc + s * vyc,
+                       vy=-s * vxc + c * vyc, omega=omega, vx_inertial=vxc, vy_inertial=vyc,
+                       gyro_bias=gyro_bias, accel_bias=accel_bias, cov=cov, valid=valid)
+
+
+def extrapolate(e: NavEstimate, t: float, ax: float, ay: float, mount) -> NavEstimate:
+    """Carry ``e`` forward to ``t`` with its rate, velocity and the latest specific force (a few ms)."""
+    d = t - e.t
+    theta = e.theta + e.omega * d
+    fx, fy = rotate_body_to_room(e.theta, ax - e.accel_bias[0], ay - e.accel_bias[1])
+    vxi = e.vx_inertial + fx * d
+    vyi = e.vy_inertial + fy * d
+    x = e.x + e.vx_inertial * d + 0.5 * fx * d * d
+    y = e.y + e.vy_inertial * d + 0.5 * fy * d * d
+    c, s = math.cos(theta), math.sin(theta)
+    return NavEstimate(t=t, x=x, y=y, theta=wrap_angle(theta), vx=c * vxi + s * vyi, vy=-s * vxi + c * vyi,
+                       omega=e.omega, vx_inertial=vxi, vy_inertial=vyi, gyro_bias=e.gyro_bias,
+                       accel_bias=e.accel_bias, cov=e.cov, valid=e.valid)

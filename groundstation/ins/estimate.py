@@ -1,4 +1,5 @@
-"""What the INS hands to the control laws: one :class:`NavEstimate` per query."""
+"""What the INS hands to the control laws: one :class:`NavEstimate` per query (made by
+``equations.output_at_reference_point`` and ``equations.extrapolate``)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field

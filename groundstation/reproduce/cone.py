@@ -17,6 +17,8 @@ import math
 
 import numpy as np
 
+from links.mavlink_constants import GCS_COMPID, GCS_SYSID
+
 from ..ins.equations import cone_angle_ratio
 
 CEILING_M = 2.7048
@@ -30,7 +32,7 @@ TABLE_5_2 = {0.0: (270.48, 270.48, 1.0), 10.0: (274.65, 274.83, 0.99935), 20.0: 
 def _read_vehicle() -> dict:
     import tomllib
 
-    from ..ins.bench import VEHICLE_FILE
+    from ..bench_ins import VEHICLE_FILE
 
     return tomllib.loads(VEHICLE_FILE.read_text())
 
@@ -41,7 +43,7 @@ def record_ranges(angle_deg: float, *, samples: int = SAMPLES, seed: int = 0) ->
     from links.endpoint import MavEndpoint
     from links.transport import memory_pair
 
-    from ..ins.bench import VEHICLE_FILE
+    from ..bench_ins import VEHICLE_FILE
     from ..runs.embedded import load_embedded_vehicle
 
     vehicle = _read_vehicle()
@@ -54,7 +56,7 @@ def record_ranges(angle_deg: float, *, samples: int = SAMPLES, seed: int = 0) ->
     room = {"name": "table-5.2", "beacon_height_m": CEILING_M, "beacons": [[0.0, 0.0]]}
     clock = VirtualClock()
     gs, veh = memory_pair("gs", "vehicle")
-    ep = MavEndpoint(gs, clock, src_system=255, src_component=190, name="cone")
+    ep = MavEndpoint(gs, clock, src_system=GCS_SYSID, src_component=GCS_COMPID, name="cone")
     got: list[float] = []
 
     def on_msg(msg, _t):

@@ -7,7 +7,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..autopilot import Autopilot, MissionExecutive
+from ..control.allocation import Allocator
+from ..control.prediction import Predictor
+from ..control.registry import make_law
+from ..delay_model import actuator_frame_wait_s, profile_uplink_mean_s
 from ..delay_model import static_delay_model  # noqa: F401  (re-exported: runs import it from here)
+from ..ins import make_estimator
+from ..latency.monitor import LatencyMonitor
+from ..telemetry.room_origin import RoomOrigin
 from .trace_stream import attach_truth  # noqa: F401  (re-exported: runs import it from here)
 
 
@@ -18,12 +25,6 @@ class Session:
     allocator: object
     executive: MissionExecutive
     latency: object | None = None
-
-
-def state_from_estimate(est):
-    from ..control.state import State
-
-    return State(x=est.x, y=est.y, theta=est.theta, vx=est.vx, vy=est.vy, omega=est.omega)
 
 
 def build_session(
@@ -47,10 +48,6 @@ def build_session(
     compensation uses the probes' running estimates (realtime) instead of the link profile's known
     statistics (lockstep).  ``row_sink``: the autopilot streams its rows and truth samples there instead of
     keeping them (:class:`~groundstation.runs.trace_stream.TraceStream`)."""
-    from ..control.allocation import Allocator
-    from ..control.registry import make_law
-    from ..ins import make_estimator
-
     vehicle = mission.vehicle
     estimator = make_estimator(
         mission.control.get("estimator", "thesis"),
@@ -63,18 +60,12 @@ def build_session(
     allocator = Allocator.from_vehicle(vehicle, mission.vehicle_path, **({"direction": rule} if rule else {}))
     executive = MissionExecutive(mission.phases, vehicle, make_law)
     if latency_monitor is None and probe_hz:
-        from ..latency.monitor import LatencyMonitor
-
         latency_monitor = LatencyMonitor(endpoint, clock, probe_hz, target_system=target_system)
     predictor = None
     if delay_compensation and measured_delays and latency_monitor is not None and delay_model is None:
-        from ..delay_model import actuator_frame_wait_s, profile_uplink_mean_s
-
         delay_model = latency_monitor.delay_model(actuator_frame_wait_s(vehicle),
                                                   profile_uplink_mean_s(mission.link_profile))
     if delay_compensation:
-        from ..control.prediction import Predictor
-
         predictor = Predictor(vehicle, allocator)
         if delay_model is None:
             delay_model = static_delay_model(mission)
@@ -85,7 +76,6 @@ def build_session(
         executive=executive,
         estimator=estimator,
         allocator=allocator,
-        state_factory=state_from_estimate,
         target_system=target_system,
         predictor=predictor,
         delay_model=delay_model if delay_compensation else None,
@@ -94,8 +84,6 @@ def build_session(
         mission_name=mission.name,
         session_id=session_id,
         row_sink=row_sink,
+        room_origin=RoomOrigin.from_table(getattr(mission, "room_origin", None)),
     )
-    from ..telemetry.estimate_messages import RoomOrigin
-
-    autopilot.room_origin = RoomOrigin.from_table(getattr(mission, "room_origin", None))
     return Session(autopilot, estimator, allocator, executive, latency_monitor)

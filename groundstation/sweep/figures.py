@@ -20,6 +20,10 @@ from __future__ import annotations
 
 import math
 
+from ..control.laws import lyapunov_2_14
+from ..control.state import VehicleParams
+from ..geometry import wrap_angle
+
 # -- delay compensation (issue 5) ---------------------------------------------------------------------------------
 CONVERGE_FRACTION = 0.02
 CONVERGE_WITHIN_S = 15.0
@@ -40,10 +44,8 @@ def finite_rows(rows) -> list:
 
 def true_energy(rows, vehicle: dict) -> list[float]:
     """Eq. 2.14 of the true state of each row (J), with the vehicle file's m and J."""
-    from ..control.state import State, VehicleParams, energy
-
     p = VehicleParams.from_vehicle(vehicle)
-    return [energy(State(vx=r["vx"], vy=r["vy"], omega=r["omega"]), p) for r in rows]
+    return [lyapunov_2_14(p.m * r["vx"], p.m * r["vy"], p.J * r["omega"], p) for r in rows]
 
 
 def time_staying_below(t, frac, level: float):
@@ -175,7 +177,7 @@ def heading_band_deg(mission) -> float:
         from ..runs.driver import simulate_ideal_rows
 
         ideal = simulate_ideal_rows(mission)
-        err = abs(sum(math.degrees(math.remainder(r["theta"] - p["heading"], 2 * math.pi)) for r in ideal[-25:]) / 25)
+        err = abs(sum(math.degrees(wrap_angle(r["theta"] - p["heading"])) for r in ideal[-25:]) / 25)
         return max(p["tolerance_deg"], err) + INS_ALLOWANCE_DEG
     return p.get("tolerance_deg", 1.0) + INS_ALLOWANCE_DEG
 
@@ -212,9 +214,9 @@ def allocation_direction(mission, rows) -> dict:
         out["final_dist_m"] = math.hypot(rows[-1]["x"] - wps[-1][0], rows[-1]["y"] - wps[-1][1])
     elif last.law == "heading":
         target = last.params["heading"]
-        err = sum(math.degrees(math.remainder(r["theta"] - target, 2 * math.pi)) for r in rows[-25:]) / 25
+        err = sum(math.degrees(wrap_angle(r["theta"] - target)) for r in rows[-25:]) / 25
         band = heading_band_deg(mission)
-        tail_err = [math.degrees(math.remainder(r["theta"] - target, 2 * math.pi)) for r in tail]
+        tail_err = [math.degrees(wrap_angle(r["theta"] - target)) for r in tail]
         rms = math.sqrt(sum(e * e for e in tail_err) / len(tail_err))
         out.update(final_error_deg=err, band_deg=band, within=abs(err) <= band, rms_tail_deg=rms)
     elif last.law == "zero_velocity":
@@ -248,13 +250,12 @@ def turn_figures(rows, target: float, t_goal: float) -> dict:
     import numpy as np
 
     t = np.array([r["t"] for r in rows])
-    err = np.degrees(np.remainder(np.array([r["theta"] for r in rows]) - target + math.pi, 2 * math.pi) - math.pi)
+    err = np.degrees(wrap_angle(np.array([r["theta"] for r in rows]) - target))
     inside = np.flatnonzero(np.abs(err) <= 1.0)
     sel = (t >= t_goal) & (t <= t_goal + TURN_HOLD_S)
     modes = [r["mode"] for r in rows]
     sw = sum(1 for i in range(1, len(modes)) if sel[i] and modes[i] != modes[i - 1])
-    est = np.degrees(np.remainder(np.array([r["est_theta"] for r in rows]) - np.array([r["theta"] for r in rows])
-                                  + math.pi, 2 * math.pi) - math.pi)
+    est = np.degrees(wrap_angle(np.array([r["est_theta"] for r in rows]) - np.array([r["theta"] for r in rows])))
     return {"time_s": float(t[inside[0]]) if len(inside) else math.inf,
             "rms_deg": float(np.sqrt(np.mean(err[sel] ** 2))), "worst_deg": float(np.max(np.abs(err[sel]))),
             "switches": float(sw), "est_rms_deg": float(np.sqrt(np.mean(est[sel] ** 2)))}
@@ -275,14 +276,14 @@ def waypoint_figures(rows, phase) -> dict:
     return {"corner_m": max(closest), "home_s": math.inf if home is None else float(home)}
 
 
-def stop_figures(rows, m: float, J: float) -> dict:
+def stop_figures(rows, p: VehicleParams) -> dict:
     """The stop goal's figures: the time from which the energy (eq. 2.14) stays below 0.1 % of its start (s); the
     largest |Ω| (rad/s) and |v| (m/s) over the last 0.5 s."""
     import numpy as np
 
     t = np.array([r["t"] for r in rows])
     vx, vy, om = (np.array([r[c] for r in rows]) for c in ("vx", "vy", "omega"))
-    E = 0.5 * m * (vx ** 2 + vy ** 2) + 0.5 * J * om ** 2
+    E = lyapunov_2_14(p.m * vx, p.m * vy, p.J * om, p)
     above = np.flatnonzero(E > ENERGY_FRACTION * E[0])
     if len(above) == 0:
         t01 = 0.0
@@ -308,8 +309,7 @@ def control_goals(mission, rows) -> dict:
         return turn_figures(rows, mission.phases[0].params["heading"], turn_goal_time_s(mission.link_profile))
     if law == "goto":
         return waypoint_figures(rows, mission.phases[0])
-    body = mission.vehicle.get("body", {})
-    return stop_figures(rows, float(body.get("mass_kg", 2.6)), float(body.get("inertia_kgm2", 0.096)))
+    return stop_figures(rows, VehicleParams.from_vehicle(mission.vehicle))
 
 
 # name -> (function, main figures for sweep.md: (key, how the worst is taken: "max" | "min" | "abs"))

@@ -24,6 +24,8 @@ import struct
 from pathlib import Path
 from typing import Iterator
 
+from links.mavlink_dialect import dialect
+
 from .files import FLUSH_INTERVAL_S, RecordFile
 
 LINK_MAIN = 0
@@ -57,10 +59,6 @@ class TlogWriter:
         self._f.append(_TS.pack(usec) + frame)   # stamp and frame in one piece: never an orphan stamp
         self.records += 1
         self.bytes += 8 + len(frame)
-
-    def write_message(self, t: float, msg, link: int = LINK_MAIN) -> None:
-        """A decoded pymavlink message, logged as the exact bytes it arrived in."""
-        self.write(t, bytes(msg.get_msgbuf()), link)
 
     def callback(self, link: int = LINK_MAIN):
         """An ``on_raw(t, frame)`` callable for the autopilot (``Autopilot(on_raw=...)``)."""
@@ -98,8 +96,6 @@ def read_tlog(path: str | os.PathLike) -> Iterator[tuple[float, int, object]]:
     """Yield ``(t, link, msg)`` for each record of a tlog, decoded with the project dialect (MAVLink 2 and 1).
 
     ``t`` is the timestamp in s (low link bits cleared).  Records whose frame does not decode are skipped."""
-    from links.mavlink_dialect import dialect
-
     mod = dialect()
     mav = mod.MAVLink(None, srcSystem=0, srcComponent=0, use_native=False)
     mav.robust_parsing = True
