@@ -47,6 +47,7 @@ _MAGIC_V2, _MAGIC_V1 = 0xFD, 0xFE
 _OVERHEAD_V2 = 12  # MAVLink 2: 10 header bytes + 2 CRC bytes around the payload
 _OVERHEAD_V1 = 8  # MAVLink 1: 6 header bytes + 2 CRC bytes
 _SIGNATURE_LEN = 13  # link id, 6-byte timestamp, 6-byte signature
+_COMPACT_AFTER = 4096  # parsed bytes the stream parser's buffer may hold before they are dropped
 
 OnMessage = Callable[[object, float], None]
 
@@ -186,6 +187,12 @@ class MavEndpoint:
                 return
             chunk = b""
             if msg is None:
+                if mav.buf_index > _COMPACT_AFTER:
+                    # pymavlink frees its buffer only when a chunk ends exactly on a frame boundary; a serial
+                    # stream cut anywhere rarely does, and every byte ever received stayed (the ground
+                    # station grew ~0.18 MB/min over a pty).  Drop the parsed bytes, keep the pending ones.
+                    del mav.buf[:mav.buf_index]
+                    mav.buf_index = 0
                 return
             if msg._type == "BAD_DATA":
                 self._bad_data(msg)

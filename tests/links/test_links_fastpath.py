@@ -245,3 +245,27 @@ def test_memory_link_uses_the_fast_path_with_health_as_before():
     assert h["bytes_in_per_s"] == pytest.approx(50 * len(veh.mav.heartbeat_encode(11, 0, 0, 0, 0).pack(veh.mav)),
                                                 rel=0.05)
     assert h["msgs_out_per_s"] == 0 and veh.health.snapshot()["msgs_out_per_s"] == pytest.approx(50, rel=0.05)
+
+
+def test_a_stream_never_cut_on_a_frame_boundary_keeps_a_bounded_buffer():
+    """Serial bytes cut so that a partial frame is always pending: pymavlink alone would keep every byte ever
+    received (it frees its buffer only when a chunk ends on a frame boundary); the endpoint drops the parsed
+    bytes, and every message still arrives, in order."""
+    from links import endpoint as endpoint_mod
+
+    ep, feed, got = endpoint(False)
+    mav = sender()
+    stream = b"".join(mav.heartbeat_encode(6, 8, 0, i, 4).pack(mav) for i in range(3000))
+    rng = random.Random(5)
+    held = []
+    i = 0
+    while i < len(stream):
+        n = rng.randint(1, 40)
+        if (i + n) % 21 == 0 and i + n < len(stream):    # heartbeats are 21 bytes: never end on a boundary
+            n += 1
+        feed.on_bytes(stream[i:i + n])
+        i += n
+        held.append(len(ep.mav.buf))
+    assert [m.custom_mode for m in got] == list(range(3000))
+    assert max(held) <= endpoint_mod._COMPACT_AFTER + 2 * 21 + 40
+    assert len(stream) > 10 * endpoint_mod._COMPACT_AFTER        # pymavlink alone would have held it all
