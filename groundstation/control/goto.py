@@ -29,8 +29,8 @@ import math
 
 from . import laws
 from .heading import HybridHeadingLaw, smooth_heading_force
-from .laws import LawId
-from .phase import PhaseLaw
+from .phase import TABLE_6_2_K2, TABLE_6_3_BETA, TABLE_6_3_K2, PhaseLaw
+from .spec import LawId
 from .state import ControlOutput, State, wrap_pi
 
 
@@ -42,13 +42,14 @@ def turn_displacement(theta0: float, theta1: float, p) -> tuple[float, float]:
 
 
 class _SmoothTurn:
-    """The smooth heading law as a turn-in-place primitive with the same interface as HybridHeadingLaw."""
+    """The smooth heading law as a turn-in-place primitive with the same interface as HybridHeadingLaw;
+    ``gains`` are the smooth law's parameters (:func:`~.heading.smooth_heading_force`)."""
 
     OMEGA_STILL = 0.05      # rad/s: |Ω| (low-passed) below which the turn counts as stopped
     TAU_S = 0.25            # s: time constant of that low-pass (the INS's Ω is noisy, σ ≈ 0.04 rad/s)
 
-    def __init__(self, p, heading, tol_rad, omega):
-        self.p, self.heading, self.delta, self.omega = p, heading, tol_rad, omega
+    def __init__(self, p, heading, tol_rad, gains):
+        self.p, self.heading, self.delta, self.gains = p, heading, tol_rad, gains
         self.mode = "turn"
         self._t = None
         self._om = 0.0
@@ -65,7 +66,7 @@ class _SmoothTurn:
         self._t = t
         still = abs(self._om) < self.OMEGA_STILL
         self.mode = "stop" if abs(self.error(s)) <= self.delta and still else "turn"
-        fx, fy = smooth_heading_force(s, self.p, self.heading, 1.0, self.omega, 4.0, 6.0, 10.0, 0.5, f_max=2.0)
+        fx, fy = smooth_heading_force(s, self.p, self.heading, **self.gains)
         return ControlOutput(fx, fy, LawId.HEADING, self.mode)
 
 
@@ -75,19 +76,26 @@ class GotoLaw(PhaseLaw):
     OFF_MAX = math.radians(60.0)   # move → stop when the aim is this far off the direction of travel
     STEER_MIN_M = 0.3              # no steering closer to the aim than this (m)
     STEER_OMEGA_MAX = 0.5          # rad/s: the steering's largest turn rate while moving
-    K2_MOVE = 4.0                  # kg/s: k2 of law 2.24 while moving forward (Table 6.2's)
-    K2_REVERSE, BETA_REVERSE = 1.0, 1.44   # k2 (kg/s) and β of law 2.30 while moving backward (Table 6.3's)
+    K2_MOVE = TABLE_6_2_K2         # kg/s: k2 of law 2.24 while moving forward (Table 6.2's)
+    K2_REVERSE, BETA_REVERSE = TABLE_6_3_K2, TABLE_6_3_BETA   # k2 (kg/s) and β of law 2.30 backward (Table 6.3's)
+    K1_MOVE = 3.0                  # kg/s: F_X gain of the move and stop primitives (stops in ~1 s)
+    K_STEER = 1.5                  # 1/s: heading gain while moving
+    V_SETTLED = 0.02               # m/s: the stop primitive ends below the kinetic energy of this speed ...
+    STOP_TIMEOUT_S = 4.0           # s: ... or after this long
+    SETTLE_S = 0.5                 # s: a turn counts as done after this long inside its tolerance, stopped
 
-    def __init__(self, vehicle, waypoints, variant: str = "direct", tolerance_m: float = 0.1,
-                 tolerance_deg: float = 3.0, speed: float = 0.4, omega: float = 1.5, k1: float = 1.0,
-                 k2: float = 2.5) -> None:
+    def __init__(self, vehicle, waypoints, variant: str, tolerance_m: float, tolerance_deg: float, speed: float,
+                 omega: float, k1: float, k2: float, smooth: dict) -> None:
+        """``smooth``: the smooth heading law's parameters (its spec's defaults), the direct variant's turn
+        and hold, flown at this law's ``omega``; ``k1``, ``k2``: law 2.16's gains for the hold and the
+        six-step variant's turns."""
         super().__init__(vehicle)
         self.waypoints = [list(map(float, w)) for w in waypoints]
         self.variant = variant
         self.tol, self.tol_h = tolerance_m, math.radians(tolerance_deg)
         self.speed, self.omega, self.k1, self.k2 = speed, omega, k1, k2
-        self.k1_move = 3.0      # F_X gain of the move and stop primitives (kg/s): stops in ~1 s
-        self.k_steer = 1.5      # heading gain while moving (1/s)
+        self.smooth = dict(smooth, omega=omega)
+        self.k1_move, self.k_steer = self.K1_MOVE, self.K_STEER
         self.idx = 0
         self.t_mode = 0.0
         self.sub = None
@@ -135,7 +143,7 @@ class GotoLaw(PhaseLaw):
         if self.variant == "six_step":
             return HybridHeadingLaw(self.p, heading, math.degrees(self.tol_h), "bang_bang", omega=self.omega,
                                     k1=self.k1, k2=self.k2)
-        return _SmoothTurn(self.p, heading, self.tol_h, self.omega)
+        return _SmoothTurn(self.p, heading, self.tol_h, self.smooth)
 
     def _aim(self, s: State, theta_now: float):
         """Where to stop before the final turn: the target, less the turn's slide (direct variant)."""
@@ -168,7 +176,7 @@ class GotoLaw(PhaseLaw):
     def _settled_turn(self, t, s) -> bool:
         if self.sub.mode == "stop" and abs(self.sub.error(s)) <= self.sub.delta:
             self.t_in = t if self.t_in is None else self.t_in
-            return t - self.t_in >= 0.5
+            return t - self.t_in >= self.SETTLE_S
         self.t_in = None
         return False
 
@@ -177,7 +185,7 @@ class GotoLaw(PhaseLaw):
         p = self.p
         Px, Py, Pi = s.momenta(p)
         V = laws.lyapunov_2_14(Px, Py, Pi, p)
-        v_settle = 0.5 * p.m * 0.02 ** 2
+        v_settle = 0.5 * p.m * self.V_SETTLED ** 2
         for _ in range(8):   # mode changes resolve within one controller step
             m = self.mode
             w = self._wp()
@@ -229,7 +237,7 @@ class GotoLaw(PhaseLaw):
                 return laws.reverse_px_2_30(Px, Py, Pi - pi_h, p, px, self.k1_move, self.K2_REVERSE,
                                             self.BETA_REVERSE)
             if m == "stop":
-                if V < v_settle or t - self.t_mode > 4.0:
+                if V < v_settle or t - self.t_mode > self.STOP_TIMEOUT_S:
                     self._go("point", t)
                     continue
                 return laws.zero_velocity_2_16(Px, Py, Pi, p, self.k1_move, self.k2)
@@ -251,6 +259,5 @@ class GotoLaw(PhaseLaw):
             if m == "hold":
                 if self.variant == "six_step":
                     return laws.zero_velocity_2_16(Px, Py, Pi, p, self.k1, self.k2)
-                return smooth_heading_force(s, p, self.hold_heading, 1.0, self.omega, 4.0, 6.0, 10.0, 0.5,
-                                            f_max=2.0)
+                return smooth_heading_force(s, p, self.hold_heading, **self.smooth)
         return laws.zero_velocity_2_16(Px, Py, Pi, p, self.k1, self.k2)

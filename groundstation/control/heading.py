@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 from . import laws
-from .laws import LawId
+from .spec import LawId
 from .phase import PhaseLaw
 from .state import ControlOutput, State, wrap_pi
 
@@ -64,9 +64,10 @@ class HybridHeadingLaw(PhaseLaw):
     law_id = LawId.HEADING
     name = "heading"
 
-    def __init__(self, vehicle, heading: float, tolerance_deg: float = 1.0, variant: str = "bang_bang",
-                 omega: float = 1.5, k: float = 1.0, k1: float = 1.0, k2: float = 2.5,
-                 stillness_tau_s: float | None = None) -> None:
+    def __init__(self, vehicle, heading: float, tolerance_deg: float, variant: str, k1: float, k2: float,
+                 omega: float | None = None, k: float | None = None, stillness_tau_s: float | None = None) -> None:
+        """``omega`` is the bang-bang variant's, ``k`` the proportional one's (the other is not used);
+        ``stillness_tau_s`` None: the variant's :attr:`STILLNESS_TAU_S`."""
         super().__init__(vehicle)
         self.heading = heading
         self.delta = math.radians(tolerance_deg)
@@ -133,10 +134,13 @@ class HybridHeadingLaw(PhaseLaw):
         return self.out(fx, fy)
 
 
-def smooth_heading_force(s: State, p, heading: float, k: float, omega_max: float, k_omega: float,
-                         k1: float, gamma: float, v_dump_max: float, px_ref_extra: float = 0.0,
-                         f_max: float = 0.0):
-    """The force of the smooth heading law (see :class:`SmoothHeadingLaw`): returns (F_X, F_Y)."""
+def smooth_heading_force(s: State, p, heading: float, *, k: float, omega: float, k_omega: float | None = None,
+                         k1: float, gamma: float, v_dump_max: float, f_max: float):
+    """The force of the smooth heading law (see :class:`SmoothHeadingLaw`): returns (F_X, F_Y).  Its parameters
+    are the law's (``k_omega`` None: 4 k, critically damped; ``f_max`` 0: no clip)."""
+    omega_max = omega
+    if k_omega is None:
+        k_omega = 4.0 * k
     Px, Py, Pi = s.momenta(p)
     err = wrap_pi(s.theta - heading)
     # Angular-momentum reference: −J k θ̂ near the target, saturated smoothly at ±J omega_max.
@@ -145,7 +149,7 @@ def smooth_heading_force(s: State, p, heading: float, k: float, omega_max: float
     fy = k_omega * (Pi - pi_ref) / p.d
     # c = Π + d P_Y is changed only by ċ = −d P_X Π/J (eq. 2.10): move along X while turning to dump it.
     c = Pi + p.d * Py
-    px_ref = gamma * c * Pi / p.J + px_ref_extra
+    px_ref = gamma * c * Pi / p.J
     lim = p.m * v_dump_max
     px_ref = max(-lim, min(lim, px_ref))
     # P_X servo with the gyroscopic coupling P_Y Π/J cancelled: Ṗ_X = −k1 (P_X − P_ref)/m.
@@ -177,23 +181,20 @@ class SmoothHeadingLaw(PhaseLaw):
     law_id = LawId.HEADING
     name = "heading"
 
-    def __init__(self, vehicle, heading: float, tolerance_deg: float = 1.0, k: float = 1.0, omega: float = 1.5,
-                 k_omega: float | None = None, k1: float = 6.0, gamma: float = 10.0, v_dump_max: float = 0.5,
-                 f_max: float = 2.0) -> None:
+    def __init__(self, vehicle, heading: float, tolerance_deg: float, **gains) -> None:
+        """``gains``: the parameters of :func:`smooth_heading_force` (k, omega, k_omega, k1, gamma, v_dump_max,
+        f_max)."""
         super().__init__(vehicle)
         self.heading = heading
         self.delta = math.radians(tolerance_deg)
-        self.k, self.omega = k, omega
-        self.k_omega = 4.0 * k if k_omega is None else k_omega
-        self.k1, self.gamma, self.v_dump_max, self.f_max = k1, gamma, v_dump_max, f_max
+        self.gains = gains
         self.mode = "track"
         self.inside = False
 
     def step(self, t: float, s: State) -> ControlOutput:
         err = wrap_pi(s.theta - self.heading)
         self.inside = abs(err) <= self.delta
-        fx, fy = smooth_heading_force(s, self.p, self.heading, self.k, self.omega, self.k_omega, self.k1,
-                                      self.gamma, self.v_dump_max, f_max=self.f_max)
+        fx, fy = smooth_heading_force(s, self.p, self.heading, **self.gains)
         return self.out(fx, fy)
 
 
@@ -288,10 +289,9 @@ class FastHeadingLaw(PhaseLaw):
     law_id = LawId.HEADING
     name = "heading"
 
-    def __init__(self, vehicle, heading: float, tolerance_deg: float = 1.0, k: float = 3.0, omega: float = 3.0,
-                 alpha: float = 1.5, k_omega: float = 6.0, k1: float = 6.0, gamma: float = 10.0,
-                 v_dump_max: float = 0.5, f_max: float = 2.0, cone_deg: float = 23.0, f_rev_lat: float = 0.3,
-                 latch_deg: float = 30.0, side_hysteresis_N: float = 0.1) -> None:
+    def __init__(self, vehicle, heading: float, tolerance_deg: float, k: float, omega: float, alpha: float,
+                 k_omega: float, k1: float, gamma: float, v_dump_max: float, f_max: float, cone_deg: float,
+                 f_rev_lat: float, latch_deg: float, side_hysteresis_N: float) -> None:
         super().__init__(vehicle)
         self.heading = heading
         self.delta = math.radians(tolerance_deg)

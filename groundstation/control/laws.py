@@ -7,24 +7,11 @@ kg/s (they multiply velocities to give forces), β is dimensionless.
 from __future__ import annotations
 
 import math
-from enum import IntEnum
 
 import numpy as np
 
 from .state import VehicleParams
 
-
-class LawId(IntEnum):
-    """The HOVER_LAW enum of links/dialect/hovercraft.xml (checked against the XML by the tests)."""
-
-    NONE = 0
-    ZERO_VELOCITY = 1
-    CONSTANT_PX = 2
-    CONSTANT_PX_REVERSE = 3
-    CONSTANT_PI = 4
-    HEADING = 5
-    GOTO = 6
-    MANUAL = 7
 
 
 # ---------------------------------------------------------------------------------------------- Lyapunov

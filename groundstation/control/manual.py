@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 
 from .heading import smooth_heading_force
-from .laws import LawId
+from .spec import LawId
 from .phase import PhaseLaw
 from .state import ControlOutput, State, wrap_pi
 
@@ -26,8 +26,12 @@ class ManualLaw(PhaseLaw):
     law_id = LawId.MANUAL
     name = "manual"
 
-    def __init__(self, vehicle, px_max: float = 2.08, omega_max: float = 1.5, deadband: float = 0.05,
-                 timeout_s: float = 0.5, k1: float = 1.5, k2: float = 2.5, beta: float = 1.44, k: float = 1.0) -> None:
+    # the smooth heading law's gains for the hold at rest (softer than the law's own: k_omega 4 k, P_X servo
+    # 2 kg/s, sculling 3 s/m up to 0.3 m/s, no clip)
+    HOLD_K1, HOLD_GAMMA, HOLD_V_DUMP_MAX = 2.0, 3.0, 0.3
+
+    def __init__(self, vehicle, px_max: float, omega_max: float, deadband: float, timeout_s: float, k1: float,
+                 k2: float, beta: float, k: float) -> None:
         super().__init__(vehicle)
         self.px_max, self.omega_max, self.deadband, self.timeout_s = px_max, omega_max, deadband, timeout_s
         self.k1, self.k2, self.beta, self.k = k1, k2, beta, k
@@ -84,8 +88,9 @@ class ManualLaw(PhaseLaw):
             self.hold_heading = s.theta
         if px_bar == 0.0:
             self._set_mode("hold")
-            fx, fy = smooth_heading_force(s, p, self.hold_heading, self.k, self.omega_max, 4.0 * self.k, 2.0, 3.0,
-                                          0.3)
+            fx, fy = smooth_heading_force(s, p, self.hold_heading, k=self.k, omega=self.omega_max,
+                                          k_omega=4.0 * self.k, k1=self.HOLD_K1, gamma=self.HOLD_GAMMA,
+                                          v_dump_max=self.HOLD_V_DUMP_MAX, f_max=0.0)
             return self.out(fx, fy)
         self._set_mode("cruise")
         pi_h = -p.J * self.k * wrap_pi(s.theta - self.hold_heading)

@@ -6,8 +6,11 @@ The simple ones here wrap the reduced-dynamics laws of :mod:`.laws`; the hybrid 
 from __future__ import annotations
 
 from . import laws
-from .laws import LawId
+from .spec import LawId
 from .state import ControlOutput, State, VehicleParams
+
+TABLE_6_2_K2 = 4.0                     # kg/s: k2 of law 2.24 in Table 6.2 (forward)
+TABLE_6_3_K2, TABLE_6_3_BETA = 1.0, 1.44   # kg/s and β of law 2.30 in Table 6.3 (reverse)
 
 
 class PhaseLaw:
@@ -52,7 +55,7 @@ class ZeroVelocityLaw(PhaseLaw):
     law_id = LawId.ZERO_VELOCITY
     name = "zero_velocity"
 
-    def __init__(self, vehicle, k1: float = 1.0, k2: float = 2.5) -> None:
+    def __init__(self, vehicle, k1: float, k2: float) -> None:
         super().__init__(vehicle)
         self.k1, self.k2 = k1, k2
         self.mode = "stop"
@@ -64,12 +67,11 @@ class ZeroVelocityLaw(PhaseLaw):
 
 class ConstantPxLaw(PhaseLaw):
     """Constant P̄_X: law 2.24 (``form="2.24"``, default) or 2.29 (``form="2.29"``) when P̄_X > 0, law 2.30 when
-    P̄_X < 0 (law id HOVER_LAW_CONSTANT_PX_REVERSE), law 2.16 when P̄_X = 0."""
+    P̄_X < 0 (law id HOVER_LAW_CONSTANT_PX_REVERSE, ``beta`` needed), law 2.16 when P̄_X = 0."""
 
     name = "constant_px"
 
-    def __init__(self, vehicle, px: float, k1: float = 1.0, k2: float = 4.0, beta: float | None = None,
-                 form: str = "2.24") -> None:
+    def __init__(self, vehicle, px: float, k1: float, k2: float, form: str, beta: float | None = None) -> None:
         super().__init__(vehicle)
         self.px, self.k1, self.k2, self.beta, self.form = px, k1, k2, beta, form
         if px < 0:
@@ -99,7 +101,7 @@ class ConstantPiLaw(PhaseLaw):
     law_id = LawId.CONSTANT_PI
     name = "constant_pi"
 
-    def __init__(self, vehicle, pi: float, k1: float = 0.5, k2: float = 3.5) -> None:
+    def __init__(self, vehicle, pi: float, k1: float, k2: float) -> None:
         super().__init__(vehicle)
         self.pi, self.k1, self.k2 = pi, k1, k2
         self.eps = laws.epsilon_2_48(pi, self.p)

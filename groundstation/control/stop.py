@@ -31,7 +31,7 @@ import math
 
 from . import laws
 from .heading import RateServo
-from .laws import LawId
+from .spec import LawId
 from .phase import PhaseLaw
 from .state import ControlOutput, State
 
@@ -42,16 +42,17 @@ class StopLaw(PhaseLaw):
     law_id = LawId.ZERO_VELOCITY
     name = "stop"
 
-    def __init__(self, vehicle, k1: float = 1.0, k2: float = 2.5, omega_terminal: float = 0.5,
-                 vx_terminal: float = 0.1, omega_scull: float = 0.5, c_full: float = 0.05, c_tol: float = 0.002,
-                 tau_s: float = 0.5, k_omega: float = 4.0, k1_servo: float = 6.0, gamma: float = 30.0,
-                 v_dump_max: float = 0.1, cone_deg: float = 23.0, f_rev_lat: float = 0.3,
-                 side_hysteresis_N: float = 0.3, omega_rest: float = 0.02, v_rest: float = 0.008) -> None:
+    F_MAX = 2.0     # N: the thrust table's largest force (the rate servo's clip)
+
+    def __init__(self, vehicle, k1: float, k2: float, omega_terminal: float, vx_terminal: float,
+                 omega_scull: float, c_full: float, c_tol: float, tau_s: float, k_omega: float, k1_servo: float,
+                 gamma: float, v_dump_max: float, cone_deg: float, f_rev_lat: float, side_hysteresis_N: float,
+                 omega_rest: float, v_rest: float) -> None:
         super().__init__(vehicle)
         self.k1, self.k2 = k1, k2
         self.omega_terminal, self.vx_terminal = omega_terminal, vx_terminal
         self.omega_scull, self.c_full, self.c_tol, self.tau_s = omega_scull, c_full, c_tol, tau_s
-        self.servo = RateServo(self.p, k_omega, k1_servo, gamma, v_dump_max, 2.0, cone_deg, f_rev_lat,
+        self.servo = RateServo(self.p, k_omega, k1_servo, gamma, v_dump_max, self.F_MAX, cone_deg, f_rev_lat,
                                side_hysteresis_N)
         self.omega_rest, self.v_rest = omega_rest, v_rest
         self.mode = "brake"

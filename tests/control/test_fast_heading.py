@@ -58,7 +58,7 @@ def test_cone_force_keeps_the_lateral_force_and_serves_it_forward_when_reverse_c
 
 
 def test_error_is_latched_across_180_degrees(params):
-    law = FastHeadingLaw(params, heading=math.pi, latch_deg=30.0)
+    law = make_law("heading", {"heading": math.pi, "variant": "fast", "latch_deg": 30.0}, params)
     # start exactly opposite: the first error is +pi (wrap), and INS noise across the seam does not flip it
     f0 = law.force(State(theta=0.0))
     assert law._err == pytest.approx(math.pi)

@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from groundstation.control.goto import turn_displacement
-from groundstation.control.heading import SmoothHeadingLaw
 from groundstation.control.ideal import simulate_ideal
 from groundstation.control.registry import make_law
 from groundstation.control.state import State
@@ -32,7 +31,7 @@ def test_direct_beats_six_step(vehicle):
 
 
 def test_turn_displacement_matches_the_smooth_turn(vehicle, params):
-    law = SmoothHeadingLaw(vehicle, 2.0)
+    law = make_law("heading", {"heading": 2.0, "variant": "smooth"}, vehicle)
     r = simulate_ideal(law, State(theta=0.3), vehicle, 25.0)
     dx, dy = turn_displacement(0.3, 2.0, params)
     assert (r["x"][-1], r["y"][-1]) == pytest.approx((dx, dy), abs=5e-3)

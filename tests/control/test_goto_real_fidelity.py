@@ -6,7 +6,10 @@ import random
 import pytest
 
 from groundstation.control.goto import GotoLaw, _SmoothTurn
+from groundstation.control.registry import law_spec, make_law
 from groundstation.control.state import State
+
+_SMOOTH = {q.name: q.default for q in law_spec("heading").variant("smooth").params}
 
 
 def test_smooth_turn_settles_under_ins_noise(params):
@@ -15,7 +18,7 @@ def test_smooth_turn_settles_under_ins_noise(params):
     fifth of the time (2Φ(−1.25) = 0.21), so an unfiltered test would rarely see 0.5 s of stillness."""
     a = 0.02 / _SmoothTurn.TAU_S
     assert 0.04 * math.sqrt(a / (2 - a)) == pytest.approx(0.00816, abs=1e-4)
-    turn = _SmoothTurn(params, 1.0, math.radians(3.0), 1.5)
+    turn = _SmoothTurn(params, 1.0, math.radians(3.0), _SMOOTH)
     rng = random.Random(3)
     modes = []
     for i in range(200):
@@ -25,14 +28,14 @@ def test_smooth_turn_settles_under_ins_noise(params):
 
 
 def test_smooth_turn_is_not_still_while_turning(params):
-    turn = _SmoothTurn(params, 1.0, math.radians(3.0), 1.5)
+    turn = _SmoothTurn(params, 1.0, math.radians(3.0), _SMOOTH)
     for i in range(100):                             # inside the tolerance but still turning at 0.1 rad/s
         turn.step(0.02 * i, State(theta=1.0, omega=0.1))
     assert turn.mode == "turn"
 
 
 def _moving(vehicle, x, y, theta=0.0):
-    law = GotoLaw(vehicle, [[1.0, 0.0]])
+    law = make_law("goto", {"waypoints": [[1.0, 0.0]]}, vehicle)
     law._go("move", 0.0)
     law.aim, law.dir = (1.0, 0.0), 1.0
     out = law.step(0.02, State(x=x, y=y, theta=theta, vx=0.3))
@@ -50,7 +53,7 @@ def test_steering_rate_is_capped(vehicle, params):
     # 1 m ahead, 50 deg to the left of the nose: the heading term asks k_steer * 50 deg = 1.31 rad/s, capped at
     # STEER_OMEGA_MAX; at rest law 2.24's F_Y = -4 (P_Y/m - d (Π - Π_h)/J) is then -4 d Ω_h
     b = math.radians(50.0)
-    law = GotoLaw(vehicle, [[1.0, 0.0]])
+    law = make_law("goto", {"waypoints": [[1.0, 0.0]]}, vehicle)
     law._go("move", 0.0)
     law.aim, law.dir = (math.cos(b), math.sin(b)), 1.0
     out = law.step(0.02, State())

@@ -15,7 +15,7 @@ DT = 0.02   # s, the controller step
 
 
 def _law(vehicle, tau, **kw):
-    return HybridHeadingLaw(vehicle, heading=1.0, tolerance_deg=3.0, variant="proportional", k=1.0,
+    return HybridHeadingLaw(vehicle, heading=1.0, tolerance_deg=3.0, variant="proportional", k1=1.0, k2=2.5, k=1.0,
                             stillness_tau_s=tau, **kw)
 
 
@@ -69,7 +69,7 @@ def test_noise_free_state_decides_as_before(vehicle, hd, init):
     """Ideal twin, the §6.1.6 scenarios: the low-passed test changes nothing (same trace as the raw test)."""
     runs = []
     for tau in (0.0, 0.25):
-        law = HybridHeadingLaw(vehicle, heading=hd, tolerance_deg=1.0, variant="proportional", k=1.0,
+        law = HybridHeadingLaw(vehicle, heading=hd, tolerance_deg=1.0, variant="proportional", k1=1.0, k2=2.5, k=1.0,
                                stillness_tau_s=tau)
         runs.append(simulate_ideal(law, State(**init), vehicle, 40.0))
     for col in ("theta", "vy", "switches"):
@@ -96,7 +96,7 @@ def test_stop_law_keeps_c_and_the_bound_holds_in_the_ideal_loop(vehicle, params)
     p = params
     c0, k = 0.015, 2.0
     om = c0 / (p.J + p.d ** 2 * p.m)
-    law = HybridHeadingLaw(vehicle, heading=0.0, tolerance_deg=1.0, variant="proportional", k=k)
+    law = HybridHeadingLaw(vehicle, heading=0.0, tolerance_deg=1.0, variant="proportional", k1=1.0, k2=2.5, k=k)
     r = simulate_ideal(law, State(vy=p.d * om, omega=om), vehicle, 10.0)
     c = p.J * r["omega"] + p.d * p.m * r["vy"]
     turn = np.nonzero(r["mode"] == "turn")[0]
@@ -125,7 +125,7 @@ def test_ideal_steady_state_error_is_law_2_39s_bad_limit_point(vehicle, params, 
     """§6.1.6's steady-state error in the ideal twin: the law ends in "turn" at (0, −m d Π̄/J, 0) of its last
     provisioned Π̄ — sliding sideways at V_Y = −d Π̄/J with Ω = 0, the heading frozen outside δ."""
     p = params
-    law = HybridHeadingLaw(vehicle, heading=hd, tolerance_deg=1.0, variant="proportional", k=1.0)
+    law = HybridHeadingLaw(vehicle, heading=hd, tolerance_deg=1.0, variant="proportional", k1=1.0, k2=2.5, k=1.0)
     r = simulate_ideal(law, State(**init), vehicle, 40.0)
     err = math.degrees(math.remainder(r["theta"][-1] - hd, 2 * math.pi))
     assert r["mode"][-1] == "turn" and abs(err) > 1.0

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from groundstation.control import laws
-from groundstation.control.laws import LawId
+from groundstation.control.registry import LAWS
+from groundstation.control.spec import HOVER_LAW, LawId
 from groundstation.control.state import VehicleParams, wrap_pi
 from links.mavlink_dialect import XML_PATH
 
@@ -145,5 +146,9 @@ def test_wrap_pi():
 def test_law_ids_match_the_dialect():
     root = ET.parse(XML_PATH).getroot()
     enum = next(e for e in root.iter("enum") if e.get("name") == "HOVER_LAW")
-    xml = {en.get("name").removeprefix("HOVER_LAW_"): int(en.get("value")) for en in enum.iter("entry")}
-    assert xml == {m.name: int(m) for m in LawId}
+    xml = [(int(en.get("value")), en.get("name").removeprefix("HOVER_LAW_"), en.find("description").text)
+           for en in enum.iter("entry")]
+    assert xml == list(HOVER_LAW)                    # the XML's enum is the spec's, descriptions included
+    assert [(int(m), m.name) for m in LawId] == [(v, n) for v, n, _ in HOVER_LAW]
+    used = {i for s in LAWS for i in s.link_ids}     # every law id but NONE is some law's
+    assert used == set(LawId) - {LawId.NONE}

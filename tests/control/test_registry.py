@@ -95,3 +95,33 @@ def test_make_law_accepts_normalised_params(vehicle):
     q.pop("warnings")
     law = make_law("heading", q, vehicle)
     assert law.law_id == 5
+
+
+def test_the_missions_doc_table_is_generated_from_the_specs():
+    """docs/missions.md carries the table parameter_table_markdown() makes from LAWS (regenerate it with
+    `python -m groundstation.control.registry` after changing a spec)."""
+    from pathlib import Path
+
+    from groundstation.control.registry import parameter_table_markdown
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "missions.md").read_text()
+    assert parameter_table_markdown() in doc
+
+
+def test_every_default_passes_its_own_check_and_every_law_builds_from_the_spec(vehicle):
+    from groundstation.control.registry import LAWS
+    from groundstation.control.spec import REQUIRED
+
+    needed = {"heading": {"heading": 1.0}, "goto": {"waypoints": [[1.0, 0.0]]}, "constant_px": {"px": 1.0},
+              "constant_pi": {"omega": 1.0}}
+    built = 0
+    for s in LAWS:
+        for v in [None] + [v.name for v in s.variants]:
+            for q in s.params_of(v):
+                if q.default is not None and q.default is not REQUIRED:
+                    assert q.check(q.default) == q.default, (s.name, q.name)
+            given = dict(needed.get(s.name, {}), **({"variant": v} if v else {}))
+            law = make_law(s.name, given, vehicle)
+            assert law.law_id in s.link_ids
+            built += 1
+    assert built == len(LAWS) + 4              # the heading law once by default and once per variant

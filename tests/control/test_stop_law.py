@@ -8,11 +8,10 @@ from groundstation.control import laws
 from groundstation.control.ideal import simulate_ideal
 from groundstation.control.registry import LawParamError, make_law, validate_law_params
 from groundstation.control.state import State
-from groundstation.control.stop import StopLaw
 
 
 def test_brake_mode_is_law_2_16(params):
-    law = StopLaw(params, k1=1.0, k2=2.5)
+    law = make_law("stop", {"k1": 1.0, "k2": 2.5}, params)
     s = State(vx=0.2, vy=-0.7, omega=6.4)                 # Table 6.1
     out = law.step(0.0, s)
     assert out.mode == "brake"
@@ -20,7 +19,7 @@ def test_brake_mode_is_law_2_16(params):
 
 
 def test_terminal_rate_follows_c(params):
-    law = StopLaw(params, omega_scull=0.5, c_full=0.05, c_tol=0.002)
+    law = make_law("stop", {"omega_scull": 0.5, "c_full": 0.05, "c_tol": 0.002}, params)
     assert law.terminal_rate(0.1) == 0.5
     assert law.terminal_rate(-0.1) == -0.5
     assert law.terminal_rate(0.0125) == pytest.approx(0.25)
@@ -28,7 +27,7 @@ def test_terminal_rate_follows_c(params):
 
 
 def test_modes_terminal_then_rest(params):
-    law = StopLaw(params)
+    law = make_law("stop", {}, params)
     # on law 2.16's slow set: V_X = 0, V_Y = d Ω, Ω = c/(J + d²m) with c = 0.03 (Table 6.1's)
     om = 0.03 / (params.J + params.d ** 2 * params.m)
     slow = State(vy=params.d * om, omega=om)

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 from evdev import InputEvent, ecodes
 
-from groundstation.control.manual import ManualLaw
+from groundstation.control.registry import make_law
 from groundstation.pilot import (HOLD_REFRESH_S, GamepadMapper, KeyboardStick, PilotInput, pump_events,
                                  rc_pulse_to_axis)
 from links.clock import VirtualClock
@@ -22,7 +22,7 @@ MAV = MOD.MAVLink(None, srcSystem=245, srcComponent=190)
 @pytest.fixture
 def rig():
     clock = VirtualClock()
-    law = ManualLaw(VEHICLE)
+    law = make_law("manual", {}, VEHICLE)
     pilot = PilotInput(clock, lambda: law, clock.now, vehicle_sysid=1)
     return clock, law, pilot
 
