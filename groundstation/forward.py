@@ -18,8 +18,9 @@ Up, what a client sends is routed by :func:`client_route`, never around the grou
 * ``home`` — REQUEST_MESSAGE(HOME_POSITION) and GET_HOME_POSITION: the ground station answers (COMMAND_ACK
   ACCEPTED on the vehicle's behalf, then HOME_POSITION at the room origin from the estimator component), since
   the room origin is the ground station's setting (``[room.origin]``), not the vehicle's.
-* ``mission`` — the mission protocol (MISSION_REQUEST_LIST, MISSION_COUNT, ...): answered MISSION_ACK
-  MAV_MISSION_UNSUPPORTED (missions are the ground station's TOML files, not uploadable over MAVLink).
+* ``mission`` — the mission protocol (MISSION_REQUEST_LIST, MISSION_COUNT, ...): answered by the ground station
+  (groundstation/mission_protocol.py): upload and download of the goto phase's waypoint list; the rest, and
+  missions without a goto phase, MISSION_ACK MAV_MISSION_UNSUPPORTED.
 * ``pilot`` — MANUAL_CONTROL and RC_CHANNELS_OVERRIDE: to the pilot input (groundstation/pilot.py), which drives
   the ``manual`` law's references; never to the vehicle.
 * ``drop`` — HOVER_ACTUATOR_CMD (only the ground station's control session commands the actuators; counted in
@@ -30,6 +31,7 @@ from __future__ import annotations
 
 from links.mavlink_dialect import dialect
 
+from .mission_protocol import MissionServer
 from .telemetry.estimate_messages import estimate_messages
 
 ESTIMATOR_COMPID = 191
@@ -96,7 +98,8 @@ class Forwarder:
         self.relayed = 0                # client messages sent on to the vehicle
         self.denied = 0                 # commands refused (COMMAND_ACK DENIED)
         self.refused_actuator = 0       # HOVER_ACTUATOR_CMD from clients, dropped
-        self.mission_refused = 0        # mission-protocol requests answered MAV_MISSION_UNSUPPORTED
+        self.missions = MissionServer(clock, self._veh, getattr(autopilot, "executive", None),
+                                      log=getattr(autopilot, "log_statustext", None))
         self.pilot_messages = 0
         source_endpoint.on_message(self._on_vehicle_message)
         for out in self.outputs:
@@ -153,7 +156,7 @@ class Forwarder:
         elif route == "home":
             self._home(out, msg)
         elif route == "mission":
-            self._mission_unsupported(out, msg)
+            self.missions.handle(lambda reply: self._reply(out, reply), msg)
         elif route == "pilot":
             self.pilot_messages += 1
             if self.pilot is not None:
@@ -195,18 +198,12 @@ class Forwarder:
                 int(round(origin.lat_deg * 1e7)), int(round(origin.lon_deg * 1e7)), int(round(origin.alt_m * 1000)),
                 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(self.clock.now() * 1e6))))
 
-    def _mission_unsupported(self, out, msg) -> None:
-        m = self._mod
-        self.mission_refused += 1
-        self._reply(out, self._veh.mission_ack_encode(
-            msg.get_srcSystem(), msg.get_srcComponent(), m.MAV_MISSION_UNSUPPORTED,
-            getattr(msg, "mission_type", 0) or 0))
-
     def close(self) -> None:
         """Stop the timers and close the output endpoints (the forwarder owns them)."""
         for t in self._timers:
             t.cancel()
         self._timers = []
+        self.missions.close()
         if self.pilot is not None and hasattr(self.pilot, "close"):
             self.pilot.close()
         for out in self.outputs:

@@ -82,13 +82,15 @@ class GotoLaw(PhaseLaw):
     K_STEER = 1.5                  # 1/s: heading gain while moving
     V_SETTLED = 0.02               # m/s: the stop primitive ends below the kinetic energy of this speed ...
     STOP_TIMEOUT_S = 4.0           # s: ... or after this long
+    ALIGN_TOL_MAX = math.radians(30.0)   # rad: the coarsest alignment tolerance (``align_miss``)
     SETTLE_S = 0.5                 # s: a turn counts as done after this long inside its tolerance, stopped
 
     def __init__(self, vehicle, waypoints, variant: str, tolerance_m: float, tolerance_deg: float, speed: float,
-                 omega: float, k1: float, k2: float, smooth: dict) -> None:
+                 omega: float, k1: float, k2: float, smooth: dict, align_miss: float | None = None) -> None:
         """``smooth``: the smooth heading law's parameters (its spec's defaults), the direct variant's turn
         and hold, flown at this law's ``omega``; ``k1``, ``k2``: law 2.16's gains for the hold and the
-        six-step variant's turns."""
+        six-step variant's turns; ``align_miss``: see :meth:`_align_tolerance` (None: the alignment
+        always to ``tolerance_deg``)."""
         super().__init__(vehicle)
         self.waypoints = [list(map(float, w)) for w in waypoints]
         self.variant = variant
@@ -96,6 +98,7 @@ class GotoLaw(PhaseLaw):
         self.speed, self.omega, self.k1, self.k2 = speed, omega, k1, k2
         self.smooth = dict(smooth, omega=omega)
         self.k1_move, self.k_steer = self.K1_MOVE, self.K_STEER
+        self.align_miss = align_miss
         self.idx = 0
         self.t_mode = 0.0
         self.sub = None
@@ -105,6 +108,7 @@ class GotoLaw(PhaseLaw):
         self.aim = (0.0, 0.0)
         self.along0 = None
         self.reached: list = []           # (t, index) of each waypoint reached
+        self._pending = None              # a new waypoint list, taken at the next step
         self.mode = ""
         self._start_leg(0.0, None)
 
@@ -169,7 +173,27 @@ class GotoLaw(PhaseLaw):
         self.aim = self._aim(s, th)
         return th
 
+    def _align_tolerance(self, s: State) -> float:
+        """Heading tolerance (rad) of the alignment turn (direct variant, ``align_miss`` given): the move may miss
+        the aim sideways by ``align_miss`` × the position tolerance, so a short correction needs only a coarse
+        alignment (a small turn in place ends in the allocator's dead zone and can take many seconds); never
+        finer than ``tolerance_deg``, never coarser than ALIGN_TOL_MAX."""
+        ax, ay = self.aim
+        dist = math.hypot(ax - s.x, ay - s.y)
+        miss = self.align_miss * self.tol
+        coarse = math.asin(min(1.0, miss / dist)) if dist > 0 else math.pi
+        return max(self.tol_h, min(self.ALIGN_TOL_MAX, coarse))
+
+    def set_waypoints(self, waypoints) -> None:
+        """A new waypoint list (validated, as the registry's ``waypoints``), flown from its first waypoint from
+        the next step on (the mission protocol's upload, groundstation/mission_protocol.py)."""
+        self._pending = [list(map(float, w)) for w in waypoints]
+
     def step(self, t: float, s: State) -> ControlOutput:
+        if self._pending is not None:
+            self.waypoints, self._pending = self._pending, None
+            self.idx = 0
+            self._start_leg(t, s)
         fx, fy = self._step(t, s)
         return self.out(fx, fy)
 
@@ -207,6 +231,8 @@ class GotoLaw(PhaseLaw):
                         self._go("point", t)
                         continue
                     self.sub = self._turn_law(self._align_heading(s))
+                    if self.variant == "direct" and self.align_miss is not None:
+                        self.sub.delta = self._align_tolerance(s)
                 if self._settled_turn(t, s):
                     self._go("move", t)
                     continue

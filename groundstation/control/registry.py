@@ -180,6 +180,8 @@ LAWS = (
              Param("tolerance_deg", "pos", 3.0, "deg", "heading tolerance"),
              Param("speed", "pos", 0.4, "m/s", "cruise speed"),
              Param("omega", "pos", 1.5, "rad/s", "turn rate"),
+             Param("align_miss", "pos", None, "", "direct: align only as finely as a sideways miss of this × "
+                   "`tolerance_m` needs (at least `tolerance_deg`, at most 30°)", default_doc="off"),
              _gain("k1", 1.0, "F_X gain of law 2.16 (hold, six_step turns)"),
              _gain("k2", 2.5, "F_Y gain of law 2.16")),
             (LawId.GOTO,), _goto),
