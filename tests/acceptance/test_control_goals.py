@@ -32,10 +32,10 @@ def fly(bench, goal, setting, seed, link):
 TURN_PINS = {(1, "thesis-sim"): (3.38, 1.36, 3.02), (2, "thesis-sim"): (3.18, 1.11, 3.05),
              (1, "f2m-f2m-22k"): (3.16, 1.69, 5.12)}
 # (seed, link): t below 0.1 % of the start (s), |Omega| and |v| over the last 0.5 s of 20 s of stop_terminal
-# (the goal: 12 s, 0.02 rad/s, 0.01 m/s: met by f2m seed 1 and thesis-sim seed 1, missed on f2m seed 2).
-# Re-measured after missions began at arming (the control session's handshake, issue 12).
-STOP_PINS = {(1, "f2m-f2m-22k"): (8.40, 0.00116, 0.00553), (2, "f2m-f2m-22k"): (10.94, 0.0321, 0.0129),
-             (1, "thesis-sim"): (10.32, 0.00291, 0.0053)}
+# (the goal: 12 s, 0.02 rad/s, 0.01 m/s: met by the first three, missed by f2m seed 4 on |v|), as measured by
+# `python benchmarks/bench_control.py --seeds 1-10 --goals stop --settings after --per-seed` (c_tol 0.004, issue 18).
+STOP_PINS = {(1, "f2m-f2m-22k"): (8.40, 0.00589, 0.00527), (2, "f2m-f2m-22k"): (6.96, 0.0103, 0.00736),
+             (1, "thesis-sim"): (10.58, 0.00373, 0.00298), (4, "f2m-f2m-22k"): (9.76, 0.00671, 0.0120)}
 
 
 @pytest.mark.parametrize("seed, link", sorted(TURN_PINS))
