@@ -17,8 +17,7 @@ Each goal flies a ``before`` setting (what the issue measured: our laws as shipp
   after: ``missions/turn_fast.toml``.  Figures: the first time within 1° (s); over the 10 s from the goal's
   time (3.2 s on thesis-sim, 1.5 × 3.2 = 4.8 s on f2m), the rms and largest |error| (deg) and the mode switches
   (chatter).  Goal: ≤ 3.2 s, ≤ 0.5° rms, ≤ 1° worst, no switches; on f2m all within 1.5×.
-* ``waypoints`` — ``missions/waypoints.toml`` (the 2 m square, then home); before: without its delay compensation
-  and ``align_miss`` (as shipped before issue 18); after: as shipped.  Figures: the largest of the closest approaches
+* ``waypoints`` — ``missions/waypoints.toml`` (the 2 m square, then home): the largest of the closest approaches
   to the corners (m) and the time home is first within 0.1 m (s) (:func:`leg_metrics`, in order).
   Goal: every corner within 0.1 m, home within 60 s.
 * ``stop`` — Table 6.1's state.  before: ``missions/zero_velocity.toml`` (law 2.16, Table 6.1's gains); after:
@@ -76,12 +75,7 @@ def setting_mission(goal: str, setting: str, seed: int, profile: str, dc):
             m = dataclasses.replace(m, phases=[dataclasses.replace(p0, params=params)])
         m = dataclasses.replace(m, duration=TURN_DURATION_S)
     elif goal == "waypoints":
-        m = _mission("waypoints")
-        if setting == "before":          # the shipped mission before issue 18: no delay compensation, fine aligns
-            p0 = m.phases[0]
-            params = {k: v for k, v in p0.params.items() if k != "align_miss"}
-            m = dataclasses.replace(m, phases=[dataclasses.replace(p0, params=params)] + list(m.phases[1:]),
-                                    control=dict(m.control, delay_compensation=False))
+        m = _mission(AFTER.get("waypoints") if setting == "after" else "waypoints")
     elif goal == "stop":
         m = _mission(AFTER.get("stop") if setting == "after" else "zero_velocity")
         m = dataclasses.replace(m, duration=STOP_DURATION_S)
@@ -94,7 +88,7 @@ def setting_mission(goal: str, setting: str, seed: int, profile: str, dc):
 
 
 # The missions of the "after" settings (goal -> mission name); a goal without one has no "after" row.
-AFTER = {"turn": "turn_fast", "waypoints": "waypoints", "stop": "stop_terminal"}
+AFTER = {"turn": "turn_fast", "stop": "stop_terminal"}
 SETTINGS = {"turn": ("before", "before_omega3", "after"), "waypoints": ("before", "after"),
             "stop": ("before", "after")}
 
