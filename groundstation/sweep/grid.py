@@ -203,9 +203,10 @@ def points(axes: list[Axis]) -> list[Point]:
 
 
 def law_parameters() -> dict:
-    from ..control.registry import SPECS
+    """{law name: its parameter names} from the laws' specs (groundstation/control/registry.py)."""
+    from ..control.registry import LAWS
 
-    return SPECS
+    return {spec.name: spec.all_names() for spec in LAWS}
 
 
 def targets(name: str, doc: dict) -> list[tuple]:
