@@ -11,6 +11,7 @@ import json
 import os
 import shutil
 import signal
+import threading
 import socket
 import subprocess
 import sys
@@ -161,6 +162,10 @@ def _fly(clock, mission, ep, session, control, *, quiet: bool, truth_ep=None, pi
     return sup
 
 
+def _terminate(signum, frame):
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def run_realtime(mission, *, via: str, delay_compensation: bool, tlog, forward=(), quiet=False,
                  sysid: int = 1, signing_key_file: str | None = None, gamepad: str | None = None,
                  row_sink=None) -> RunResult:
@@ -187,10 +192,15 @@ def run_realtime(mission, *, via: str, delay_compensation: bool, tlog, forward=(
     fwd = open_forwarder(clock, ep, forward, autopilot=session.autopilot, vehicle_sysid=sysid, pilot=pilot)
     log = open(tmp / "agent.log", "w")
     cmd = agent_command() + ["--hardware", "emulated", "--link", veh_url, "--sysid", str(sysid),
-                             "--spec", str(spec_path), "--truth-link", f"udpout:127.0.0.1:{truth_port}"]
+                             "--spec", str(spec_path), "--truth-link", f"udpout:127.0.0.1:{truth_port}",
+                             "--exit-with-parent", str(os.getpid())]
     if signing_key_file:
         cmd += ["--signing-key", str(Path(signing_key_file).resolve())]
     proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    # SIGTERM (kill, a service manager) ends the run as Ctrl-C does: the cleanup below stops the agent; a SIGKILL
+    # cannot be caught, and then the agent stops itself (--exit-with-parent)
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous_sigterm = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
     wall0 = time.perf_counter()
     control = _control(clock, ep, sysid, session.autopilot.session_id, take_over=False, on_raw=on_raw)
     try:
@@ -200,6 +210,8 @@ def run_realtime(mission, *, via: str, delay_compensation: bool, tlog, forward=(
         sup = _fly(clock, mission, ep, session, control, quiet=quiet, pilot=pilot, gamepad=gamepad)
         control.close()
     finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous_sigterm)
         pilot.close()
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGTERM)

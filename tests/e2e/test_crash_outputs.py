@@ -59,6 +59,7 @@ def test_sigkill_of_a_realtime_ground_station_loses_under_0p2_s(tmp_path, dialec
                                         "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             cwd=REPO, env=env(TMPDIR=tmpdir), stdin=subprocess.DEVNULL)
     agents: dict = {}
+    left = None
     try:
         t_end = time.monotonic() + 120
         while _trace_rows(out / "trace.csv") < KILL_AFTER_ROWS:
@@ -73,6 +74,11 @@ def test_sigkill_of_a_realtime_ground_station_loses_under_0p2_s(tmp_path, dialec
         t_kill = time.time()
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(10)
+        # the agent this run started sees its ground station gone and stops itself (--exit-with-parent)
+        deadline = time.monotonic() + 10
+        while processes_mentioning(f"{tmpdir}/hover-rt-") and time.monotonic() < deadline:
+            time.sleep(0.1)
+        left = processes_mentioning(f"{tmpdir}/hover-rt-")
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -83,6 +89,7 @@ def test_sigkill_of_a_realtime_ground_station_loses_under_0p2_s(tmp_path, dialec
             except OSError:
                 pass
     assert proc.returncode == -signal.SIGKILL
+    assert agents and left == {}, f"agents left running after the ground station's SIGKILL: {left}"
 
     data = (out / "telemetry.tlog").read_bytes()
     stamps, partial = walk_records(data)

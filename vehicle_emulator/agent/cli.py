@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import signal
 import sys
 from pathlib import Path
@@ -39,6 +40,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="wired strobe input (thesis 5.3.6, docs/latency.md): answer delay probes on the ground "
                         "station's time base (default: the config's pi.strobe_pin)")
     p.add_argument("--duration", type=float, help="stop after this many seconds (default: run until killed)")
+    p.add_argument("--exit-with-parent", type=int, metavar="PID",
+                   help="stop when process PID (the ground station that started this agent) is gone, even "
+                        "after a SIGKILL of it (checked twice a second)")
     p.add_argument("--list-params", action="store_true",
                    help="print the parameter table (names, types, defaults, ranges, units) and exit")
     p.add_argument("--check-devices", action="store_true",
@@ -171,6 +175,15 @@ def run(args) -> int:
           f"{', signing required' if cfg.require_signing else ''}"
           f"{f', strobe on GPIO{cfg.pi.strobe_pin}' if strobe is not None else ''}", file=sys.stderr, flush=True)
     agent.start()
+    if args.exit_with_parent is not None:
+        parent = args.exit_with_parent
+
+        def parent_gone():
+            if os.getppid() != parent:       # reparented: the ground station that started us has died
+                print(f"{PROG}: the ground station (pid {parent}) is gone: stopping", file=sys.stderr, flush=True)
+                clock.stop()
+
+        clock.call_every(0.5, parent_gone)
     try:
         clock.run_until(float("inf") if args.duration is None else clock.now() + args.duration)
     finally:
