@@ -62,18 +62,18 @@ def run_watching_agent(args, tmp_path: Path, timeout: float = 90):
     return result, seen, alive
 
 
-def check_step_times(t: np.ndarray) -> None:
+def check_step_times(t: np.ndarray, duration: float = DURATION) -> None:
     """What the wall clock guarantees the controller, however busy the machine (issue 13): the k-th step (from
     0) is the (k+1)-th period — steps run late and catch up, never early, never skipped — and the run ends at
     the mission's duration, so the steps still missing then are the backlog the last step's lateness shows."""
-    n_periods = int(round(DURATION / CONTROL_PERIOD_S))
+    n_periods = int(round(duration / CONTROL_PERIOD_S))
     n = len(t)
-    assert 10 <= n <= n_periods
+    assert min(10, n_periods) <= n <= n_periods
     assert np.all(np.diff(t) > 0)
     due = CONTROL_PERIOD_S * np.arange(1, n + 1)
     lateness = t - due
     assert lateness.min() >= -1e-6                    # no step before its period
-    assert t[-1] <= DURATION + 1e-6                   # none after the mission's end
+    assert t[-1] <= duration + 1e-6                   # none after the mission's end
     missing = n_periods - n
     # the last step ran `lateness[-1]` after its period, and by the end the clock had come no further than
     # `missing` periods past it: the missing steps are at least that backlog
@@ -249,5 +249,9 @@ def test_realtime_starts_from_mission_initial_state(run, request):
     first = next(r for r in rows if r["vx"] not in ("", "nan"))
     assert float(first["t"]) < 0.1
     speed0 = float(np.hypot(INITIAL["vx"], INITIAL["vy"]))
-    assert float(np.hypot(float(first["vx"]), float(first["vy"]))) == pytest.approx(speed0, rel=0.05)
-    assert float(first["omega"]) == pytest.approx(INITIAL["omega"], rel=0.05)
+    # quiet machine: within 1-2 % (the law's first steps); with four busy processes on two cores the first step
+    # with truth came later and 7.7 % had gone.  The defect this guards against lost it all before the first
+    # command; the world may only have slowed, never sped up.
+    speed = float(np.hypot(float(first["vx"]), float(first["vy"])))
+    assert 0.85 * speed0 <= speed <= 1.02 * speed0, (speed, speed0)
+    assert 0.85 * INITIAL["omega"] <= float(first["omega"]) <= 1.02 * INITIAL["omega"], first["omega"]

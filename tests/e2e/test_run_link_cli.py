@@ -11,9 +11,10 @@ import time
 import numpy as np
 import pytest
 
-from e2e_helpers import (CONTROL_PERIOD_S, CORE_COLUMNS, HOVER_VEHICLE, STATE, ZERO_VELOCITY, column, env,
+from e2e_helpers import (CONTROL_PERIOD_S, CORE_COLUMNS, HOVER_VEHICLE, STATE, ZERO_VELOCITY,
+                         assert_realtime_mission_completed, column, env,
                          free_tcp_port, free_udp_port, hover_gs, processes_mentioning, read_trace, write_mission)
-from test_realtime_cli import UdpListener
+from test_realtime_cli import UdpListener, check_step_times
 
 DURATION = 2.0
 
@@ -60,14 +61,14 @@ def test_run_against_vehicle_agent(tmp_path, kind, dialect_installed):
         counts = listener.stop()
         code = _stop_vehicle(proc, log)
     vehicle_log = (tmp_path / "vehicle.log").read_text()
-    assert p.returncode == 0, (p.stderr, vehicle_log)
+    assert_realtime_mission_completed(p, out)
     assert agent_alive_after_run       # `run` flies an agent it does not own: it leaves it running
     assert code == 0, vehicle_log      # SIGTERM stops the agent cleanly
     assert not processes_mentioning(vehicle_url)
 
     header, rows = read_trace(out / "trace.csv")
     assert header[:len(CORE_COLUMNS)] == CORE_COLUMNS
-    assert len(rows) == pytest.approx(DURATION / CONTROL_PERIOD_S, rel=0.1)
+    check_step_times(np.array(column(rows, "t")), DURATION)   # late steps catch up, none skipped or early
     for k in STATE:
         assert np.all(np.isnan(column(rows, k))), k            # no truth channel to a real vehicle
         assert np.all(np.isfinite(column(rows, f"est_{k}"))), k
@@ -94,11 +95,11 @@ def test_run_flies_the_agent_named_by_sysid(tmp_path):
         p = hover_gs("run", mission, "--link", url, "--sysid", "7", "--out", out, "--no-plots", timeout=90)
     finally:
         _stop_vehicle(proc, log)
-    assert p.returncode == 0, (p.stderr, (tmp_path / "vehicle.log").read_text())
+    assert_realtime_mission_completed(p, out)
     met = json.loads((out / "metrics.json").read_text())
     assert "first command received" in met["meta"]["vehicle_statustext"]
     header, rows = read_trace(out / "trace.csv")
-    assert len(rows) == pytest.approx(1.0 / CONTROL_PERIOD_S, rel=0.1)
+    check_step_times(np.array(column(rows, "t")), 1.0)
 
 
 def test_run_sysid_out_of_range(tmp_path):
