@@ -19,7 +19,8 @@ from ..forward import open_forwarder
 from ..supervision import Supervisor
 from .embedded import load_embedded_vehicle
 from ..vehicle_session import VehicleSession, lockstep_session_id
-from .session import attach_truth, build_session
+from .session import build_session
+from .trace_stream import attach_truth
 
 
 @dataclass

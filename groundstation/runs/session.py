@@ -15,7 +15,6 @@ from ..delay_model import static_delay_model  # noqa: F401  (re-exported: runs i
 from ..ins import make_estimator
 from ..latency.monitor import LatencyMonitor
 from ..telemetry.room_origin import RoomOrigin
-from .trace_stream import attach_truth  # noqa: F401  (re-exported: runs import it from here)
 
 
 @dataclass

@@ -8,7 +8,7 @@ import pytest
 from groundstation.control import laws
 from groundstation.control.registry import LAWS
 from groundstation.control.spec import HOVER_LAW, LawId
-from groundstation.control.state import VehicleParams, wrap_pi
+from groundstation.control.state import wrap_pi
 from links.mavlink_dialect import XML_PATH
 
 

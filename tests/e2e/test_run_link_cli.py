@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 
-from e2e_helpers import (CONTROL_PERIOD_S, CORE_COLUMNS, HOVER_VEHICLE, STATE, ZERO_VELOCITY,
+from e2e_helpers import (CORE_COLUMNS, HOVER_VEHICLE, STATE, ZERO_VELOCITY,
                          assert_realtime_mission_completed, column, env,
                          free_tcp_port, free_udp_port, hover_gs, processes_mentioning, read_trace, write_mission)
 from test_realtime_cli import UdpListener, check_step_times

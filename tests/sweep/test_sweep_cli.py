@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from sweep_helpers import PY, REPO, cli_env, short_missions
+from sweep_helpers import PY, cli_env, short_missions
 
 
 def hover_gs(args, cwd, timeout=120):
