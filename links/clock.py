@@ -61,6 +61,9 @@ class _EventLoop:
         self._heap: list[tuple[float, int, Timer]] = []
         self._seq = itertools.count()
         self._stopped = False
+        # True while ``run_until`` dispatches events: a reader can tell an event at the present instant (events
+        # of that instant may still be due) from a look after the run has stopped there (none are)
+        self.running = False
 
     # -- scheduling -------------------------------------------------------------------------------
     def call_at(self, when: float, fn: Callable, *args) -> Timer:
@@ -134,15 +137,19 @@ class VirtualClock(_EventLoop):
 
     def run_until(self, t_end: float) -> None:
         self._stopped = False
-        while not self._stopped:
-            self._drain_pending()
-            t = self.next_event_time()
-            if t is None or t > t_end:
-                break
-            _, _, timer = heapq.heappop(self._heap)
-            if t > self._now:
-                self._now = t
-            self._fire(timer)
+        self.running = True
+        try:
+            while not self._stopped:
+                self._drain_pending()
+                t = self.next_event_time()
+                if t is None or t > t_end:
+                    break
+                _, _, timer = heapq.heappop(self._heap)
+                if t > self._now:
+                    self._now = t
+                self._fire(timer)
+        finally:
+            self.running = False
         if not self._stopped and t_end > self._now:
             self._now = float(t_end)
 
@@ -265,6 +272,7 @@ class WallClock(_EventLoop):
         """Run events until the wall clock reaches ``t_end`` (``float('inf')`` = until ``stop()``)."""
         self._loop_thread = threading.get_ident()
         self._stopped = False
+        self.running = True
         inbox = self._inbox
         monotonic = time.monotonic
         try:
@@ -301,3 +309,4 @@ class WallClock(_EventLoop):
                     item[0](*item[1])
         finally:
             self._loop_thread = None
+            self.running = False

@@ -27,24 +27,37 @@ def derivatives(x, y, th, vx, vy, om, fx, fy, m, d, J):
 
 
 def rk4_step(st: tuple, fx: float, fy: float, h: float, p: VehicleParams) -> tuple:
-    """One classical RK4 step of eq. 2.11 with the force (fx, fy) held constant over the step h (s)."""
+    """One classical RK4 step of eq. 2.11 with the force (fx, fy) held constant over the step h (s).
+
+    The four stages of :func:`derivatives` written out (it runs at 1 kHz in every ideal twin and in the
+    delay predictor): the same float operations in the same order, so the same bits as calling it four times
+    (``tests/control/test_rigid_body_rk4.py``).  Position does not enter the derivatives, and the force terms
+    F_X/m, F_Y/m and −d F_Y/J are the same at every stage."""
     m, d, J = p.m, p.d, p.J
     x, y, th, vx, vy, om = st
-    k1 = derivatives(x, y, th, vx, vy, om, fx, fy, m, d, J)
+    cos, sin = math.cos, math.sin
+    ax = fx / m
+    ay = fy / m
+    al = -d * fy / J
     h2 = 0.5 * h
-    k2 = derivatives(x + h2 * k1[0], y + h2 * k1[1], th + h2 * k1[2], vx + h2 * k1[3], vy + h2 * k1[4],
-                     om + h2 * k1[5], fx, fy, m, d, J)
-    k3 = derivatives(x + h2 * k2[0], y + h2 * k2[1], th + h2 * k2[2], vx + h2 * k2[3], vy + h2 * k2[4],
-                     om + h2 * k2[5], fx, fy, m, d, J)
-    k4 = derivatives(x + h * k3[0], y + h * k3[1], th + h * k3[2], vx + h * k3[3], vy + h * k3[4],
-                     om + h * k3[5], fx, fy, m, d, J)
+    c, s = cos(th), sin(th)
+    x1 = c * vx - s * vy; y1 = s * vx + c * vy; t1 = om; u1 = vy * om + ax; v1 = -vx * om + ay
+    th_ = th + h2 * t1; vx_ = vx + h2 * u1; vy_ = vy + h2 * v1; om_ = om + h2 * al
+    c, s = cos(th_), sin(th_)
+    x2 = c * vx_ - s * vy_; y2 = s * vx_ + c * vy_; t2 = om_; u2 = vy_ * om_ + ax; v2 = -vx_ * om_ + ay
+    th_ = th + h2 * t2; vx_ = vx + h2 * u2; vy_ = vy + h2 * v2; om_ = om + h2 * al
+    c, s = cos(th_), sin(th_)
+    x3 = c * vx_ - s * vy_; y3 = s * vx_ + c * vy_; t3 = om_; u3 = vy_ * om_ + ax; v3 = -vx_ * om_ + ay
+    th_ = th + h * t3; vx_ = vx + h * u3; vy_ = vy + h * v3; om_ = om + h * al
+    c, s = cos(th_), sin(th_)
+    x4 = c * vx_ - s * vy_; y4 = s * vx_ + c * vy_; t4 = om_; u4 = vy_ * om_ + ax; v4 = -vx_ * om_ + ay
     h6 = h / 6.0
-    return (x + h6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]),
-            y + h6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]),
-            th + h6 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2]),
-            vx + h6 * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3]),
-            vy + h6 * (k1[4] + 2 * k2[4] + 2 * k3[4] + k4[4]),
-            om + h6 * (k1[5] + 2 * k2[5] + 2 * k3[5] + k4[5]))
+    return (x + h6 * (x1 + 2 * x2 + 2 * x3 + x4),
+            y + h6 * (y1 + 2 * y2 + 2 * y3 + y4),
+            th + h6 * (t1 + 2 * t2 + 2 * t3 + t4),
+            vx + h6 * (u1 + 2 * u2 + 2 * u3 + u4),
+            vy + h6 * (v1 + 2 * v2 + 2 * v3 + v4),
+            om + h6 * (al + 2 * al + 2 * al + al))
 
 
 def propagate(s: State, fx: float, fy: float, duration: float, p: VehicleParams, dt: float = 0.001) -> State:

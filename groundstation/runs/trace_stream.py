@@ -18,8 +18,6 @@ import math
 from collections import deque
 from typing import Callable
 
-import numpy as np
-
 from ..telemetry.trace import TraceWriter
 
 TRUTH_KEYS = ("x", "y", "theta", "vx", "vy", "omega", "fx_true", "fy_true")
@@ -119,21 +117,22 @@ class TruthJoin:
     # -- the join ---------------------------------------------------------------------------------------
     def _unwrap(self, theta: float) -> float:
         """``np.unwrap`` of the truth heading, one sample at a time (the same operations, so the same bits:
-        corrections of the wrapped difference, summed in order)."""
-        p = np.float64(theta)
+        corrections of the wrapped difference, summed in order).  Plain floats: Python's float ``%`` is
+        NumPy's ``np.mod`` for doubles (fmod, then the divisor's sign; a zero takes the divisor's sign)."""
+        p = float(theta)
         if self._last_theta is None:
             self._last_theta = p
-            return float(p)
+            return p
         dd = p - self._last_theta
         self._last_theta = p
-        ddmod = np.mod(dd + math.pi, _PERIOD) - math.pi
+        ddmod = (dd + math.pi) % _PERIOD - math.pi
         if ddmod == -math.pi and dd > 0:
-            ddmod = np.float64(math.pi)
+            ddmod = math.pi
         corr = ddmod - dd
         if abs(dd) < math.pi:
-            corr = np.float64(0.0)
+            corr = 0.0
         self._correction = corr if self._correction is None else self._correction + corr
-        return float(p + self._correction)
+        return p + self._correction
 
     def _drain(self) -> None:
         """Emit the held rows whose moment a truth sample has passed; forget the samples no row needs."""
@@ -156,12 +155,30 @@ class TruthJoin:
         if j < 0:
             return
         if j + 1 < len(self._tt):
-            xp = np.array(self._tt[j:j + 2])
-            fps = np.array(self._vals[j:j + 2]).T
-            vals = [float(np.interp(tv, xp, fp)) for fp in fps]
+            vals = interp_between(tv, self._tt[j], self._tt[j + 1], self._vals[j], self._vals[j + 1])
         else:
             vals = list(self._vals[j])
         d.update(zip(TRUTH_KEYS, vals))
+
+
+def interp_between(t: float, t0: float, t1: float, v0, v1) -> list:
+    """``np.interp(t, [t0, t1], [a, b])`` for each pair (a, b) of ``v0``, ``v1`` with t0 <= t < t1, in plain
+    floats and NumPy's own operations (so the same bits): the left value at t0, else slope (b - a)/(t1 - t0)
+    times (t - t0) plus a, retried from the right end if that is NaN."""
+    if t == t0:
+        return list(v0)
+    span = t1 - t0
+    u = t - t0
+    out = []
+    for a, b in zip(v0, v1):
+        slope = (b - a) / span
+        r = slope * u + a
+        if r != r:
+            r = slope * (t - t1) + b
+            if r != r and a == b:
+                r = a
+        out.append(r)
+    return out
 
 
 class TraceStream:

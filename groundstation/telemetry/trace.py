@@ -41,9 +41,16 @@ UNITS = {
     "rudder_pulse_us": "us", "thrust_rpm": "rpm", "law": "", "mode": "", "phase": "",
 }
 TEXT_COLUMNS = {"law", "mode"}
+_CORE_SET = frozenset(CORE_COLUMNS)
 
 
 def _fmt(v) -> str:
+    """A cell's text: '' for None, 1/0 for a bool, an integer as is, a float in 10 significant digits."""
+    t = type(v)
+    if t is float:                      # the common cell first
+        return "nan" if v != v else format(v, ".10g")
+    if t is str:
+        return v
     if v is None:
         return ""
     if isinstance(v, bool):
@@ -137,6 +144,7 @@ class TraceWriter:
     def _header(self, cols: list[str]) -> None:
         core = list(CORE_COLUMNS)
         self.columns = core + [c for c in cols if c not in core]
+        self._known = frozenset(self.columns)
         self._writerow(self.columns)
 
     def _writerow(self, cells: list) -> None:
@@ -146,15 +154,17 @@ class TraceWriter:
         self._f.append(self._line.getvalue().encode())
 
     def write(self, row: dict) -> None:
-        missing = [c for c in CORE_COLUMNS if c not in row]
-        if missing:
+        if not _CORE_SET.issubset(row):
+            missing = [c for c in CORE_COLUMNS if c not in row]
             raise ValueError(f"trace row lacks columns {missing}")
         if self.columns is None:
             self._header(list(row))
-        extra = [k for k in row if k not in self.columns]
-        if extra:
-            raise ValueError(f"trace row has columns not in the header: {extra}")
-        self._writerow([_fmt(row.get(c)) for c in self.columns])
+        if not self._known.issuperset(row):
+            extra = [k for k in row if k not in self._known]
+            if extra:
+                raise ValueError(f"trace row has columns not in the header: {extra}")
+        get = row.get
+        self._writerow([_fmt(get(c)) for c in self.columns])
         self.rows += 1
 
     def flush(self) -> None:

@@ -137,3 +137,24 @@ def test_no_truth_channel_emits_each_row_at_once(tmp_path):
     s.close()
     lines = (tmp_path / "trace.csv").read_text().splitlines()
     assert len(lines) == 2 and lines[1].startswith("0.02,")
+
+
+from hypothesis import given, settings, strategies as hst
+
+from groundstation.runs.trace_stream import interp_between
+
+_vals = hst.floats(allow_nan=True, allow_infinity=True, width=64)
+
+
+@settings(max_examples=500, deadline=None)
+@given(t0=hst.floats(-1e6, 1e6), span=hst.floats(1e-9, 1e3), frac=hst.floats(0.0, 1.0, exclude_max=True),
+       v0=hst.lists(_vals, min_size=1, max_size=8), v1=hst.lists(_vals, min_size=8, max_size=8))
+def test_interp_between_is_np_interp_bit_for_bit(t0, span, frac, v0, v1):
+    t1 = t0 + span
+    t = t0 + frac * span
+    if not t0 <= t < t1:
+        return
+    v1 = v1[:len(v0)]
+    got = interp_between(t, t0, t1, v0, v1)
+    want = [float(np.interp(t, [t0, t1], [a, b])) for a, b in zip(v0, v1)]
+    assert all(same(g, w) for g, w in zip(got, want)), (got, want)

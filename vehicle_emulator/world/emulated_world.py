@@ -2,8 +2,11 @@
 
 Events (all on the clock passed in, scheduled at construction, cancelled by :meth:`EmulatedWorld.close`):
 
-- physics: a committed RK4 step of eq. 2.11 every ``physics_dt`` (1 ms); the world is also advanced to the
-  present before every actuator change, so a latch or a brake end acts at its exact instant;
+- physics: a committed RK4 step of eq. 2.11 ending on every instant of the grid t0 + k ``physics_dt`` (1 ms);
+  the world is also advanced to the present before every actuator change, so a latch or a brake end acts at
+  its exact instant.  The grid is not a clock event: the steps up to an instant are committed when the world
+  is next read or changed (:meth:`EmulatedWorld.catch_up`), the same steps in the same order as a 1 kHz timer
+  would make (the same trace, bit for bit), without a thousand clock events a second (issue 16);
 - servo frame every ``servo_period_s`` (50 Hz): the pulse written last is latched;
 - ESC frame every ``esc_period_s`` (20 ms): the throttle written last is latched (reversing rule in
   :mod:`.actuators.esc`), the brake end is an event of its own exactly ``esc_brake_s`` later;
@@ -115,8 +118,57 @@ class EmulatedWorld:
             self._brake_timer.cancel()
         self.timers.clear()
 
-    # -- to implement ----------------------------------------------------------------------------
+    # -- the physics grid ------------------------------------------------------------------------
+    def _start_grid(self, dt: float) -> None:
+        """Physics steps end on t0 + k dt, k = 1, 2, ... (the k-th instant computed as a drift-free periodic
+        timer started at t0 + dt computes it: first + k * period)."""
+        self._grid_first = self.t0 + dt
+        self._grid_dt = float(dt)
+        self._grid_k = 0
+        self._grid_next = self._grid_first
+
+    def catch_up(self, t: float) -> None:
+        """Commit the physics steps of every grid instant before ``t``: what a timer at each grid instant would
+        have done before an event at ``t``.  At a tie the event comes first, as it did with the timer: a
+        periodic event at ``t`` was scheduled one period ago, the grid timer's only 1 ms ago, so it ran
+        second (a reading at the tie is the same partial step as the grid's, and an actuator change commits
+        that step itself)."""
+        g = self._grid_next
+        if g >= t:
+            return
+        first, dt, k = self._grid_first, self._grid_dt, self._grid_k
+        integrate = self._integrate_to
+        while g < t:
+            integrate(g)
+            k += 1
+            g = first + k * dt
+        self._grid_k = k
+        self._grid_next = g
+
+    def catch_up_to_read(self, t: float) -> None:
+        """Before reading the state at ``t``: the grid steps before ``t`` (:meth:`catch_up`), never past the
+        present (a look ahead peeks from there, as it did with the timer), and, when the clock is not running
+        (a look after the run stopped at ``t``), the step of a grid instant at ``t`` too: its timer had run."""
+        now = self.clock.now()
+        if t < now:
+            self.catch_up(t)
+            return
+        self.catch_up(now)
+        if self._grid_next == now and not self.clock.running:
+            self._integrate_to(now)
+            self._grid_k += 1
+            self._grid_next = self._grid_first + self._grid_k * self._grid_dt
+
     def advance(self, t: float) -> None:
+        """Commit the motion up to ``t``: the grid steps, then a partial step to ``t`` itself."""
+        self.catch_up(t)
+        self._integrate_to(t)
+
+    # -- to implement ----------------------------------------------------------------------------
+    _grid_next = math.inf       # a world without physics steps
+
+    def _integrate_to(self, t: float) -> None:
+        """Integrate from ``self.t`` to ``t`` in steps of at most the physics step."""
         raise NotImplementedError
 
     def kinematics_at(self, t: float):
@@ -164,7 +216,9 @@ class EmulatedWorld:
 
     def encoder_count(self) -> int:
         """Signed cumulative count of the 100 CPR encoder at the present instant."""
-        h = self.clock.now() - self.t
+        now = self.clock.now()
+        self.catch_up_to_read(now)
+        h = now - self.t
         revs = self.motor.revs_after(h) if h > 0 else self.motor.revs
         return math.floor(revs * self.truth.encoder_cpr)
 
@@ -239,7 +293,7 @@ class HovercraftWorld(EmulatedWorld):
         # ``held``: time passes but the state stands still (a realtime agent process started seconds before
         # the mission: the world waits at the mission's initial state for the first lift-on command).
         self.held = False
-        self.timers.append(clock.call_every(physics_dt, self._on_physics, start=self.t0 + physics_dt))
+        self._start_grid(physics_dt)
         self._schedule_common()
 
     # -- integration -----------------------------------------------------------------------------
@@ -278,7 +332,7 @@ class HovercraftWorld(EmulatedWorld):
         self.fx, self.fy = fx, fy
         self.t += h
 
-    def advance(self, t: float) -> None:
+    def _integrate_to(self, t: float) -> None:
         if self.held:
             self.t = max(self.t, t)
             return
@@ -292,11 +346,9 @@ class HovercraftWorld(EmulatedWorld):
                 break
             self._step(h)
 
-    def _on_physics(self) -> None:
-        self.advance(self.clock.now())
-
     # -- reading the state -----------------------------------------------------------------------
     def kinematics_at(self, t: float):
+        self.catch_up_to_read(t)
         body, tr = self.body, self.truth
         h = t - self.t
         if h > 1e-12:
@@ -326,4 +378,6 @@ class HovercraftWorld(EmulatedWorld):
         return self.fx, self.fy
 
     def energy(self) -> float:
+        """Kinetic energy (eq. 2.14, J) at the last committed step before the present."""
+        self.catch_up_to_read(self.clock.now())
         return self.body.energy()

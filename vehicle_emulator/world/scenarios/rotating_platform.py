@@ -188,7 +188,7 @@ class RotatingPlatformWorld(EmulatedWorld):
             raise VehicleSpecError("scenario.radius_error_m: radius_m + radius_error_m must be >= 0")
         self.encoder_callback = None
         self.extra_cricket_devices = [PlatformEncoderDevice(self)]
-        self.timers.append(clock.call_every(PHYSICS_DT, self._on_physics, start=self.t0 + PHYSICS_DT))
+        self._start_grid(PHYSICS_DT)
         self.timers.append(clock.call_every(self.encoder_period, self._on_encoder, start=self.t0 + self.encoder_period))
         self._schedule_common()
 
@@ -198,7 +198,7 @@ class RotatingPlatformWorld(EmulatedWorld):
         r = self.profile.rate
         return self.beam + h / 6.0 * (r(t)[0] + 4.0 * r(t + 0.5 * h)[0] + r(t + h)[0])
 
-    def advance(self, t: float) -> None:
+    def _integrate_to(self, t: float) -> None:
         while self.t < t:
             h = min(PHYSICS_DT, t - self.t)
             if h < 1e-12:
@@ -209,10 +209,8 @@ class RotatingPlatformWorld(EmulatedWorld):
             self.motor.advance(h, self.esc.output)
             self.t += h
 
-    def _on_physics(self) -> None:
-        self.advance(self.clock.now())
-
     def _motion_at(self, t: float, physical: bool):
+        self.catch_up_to_read(t)
         h = t - self.t
         beam = self._beam_after(h) if h > 1e-12 else self.beam
         om, dom = self.profile.rate(t - self.t0)
