@@ -31,7 +31,7 @@ from typing import Callable, Protocol
 class Timer:
     """Handle of a scheduled event; ``cancel()`` stops it (and, for a periodic timer, all later ones)."""
 
-    __slots__ = ("when", "fn", "args", "period", "cancelled")
+    __slots__ = ("when", "fn", "args", "period", "cancelled", "first", "k")
 
     def __init__(self, when: float, fn: Callable, args: tuple, period: float | None) -> None:
         self.when = when
@@ -39,6 +39,8 @@ class Timer:
         self.args = args
         self.period = period
         self.cancelled = False
+        self.first = when       # a periodic timer's k-th call is at first + k * period (drift-free)
+        self.k = 0
 
     def cancel(self) -> None:
         self.cancelled = True
@@ -80,8 +82,6 @@ class _EventLoop:
             raise ValueError(f"period must be positive, got {period}")
         first = self.now() if start is None else float(start)
         timer = Timer(first, fn, args, float(period))
-        timer_k = [0]
-        timer.args = (first, timer_k) + args  # bookkeeping kept on the timer itself
         self._push(timer)
         return timer
 
@@ -89,15 +89,12 @@ class _EventLoop:
         heapq.heappush(self._heap, (timer.when, next(self._seq), timer))
 
     def _fire(self, timer: Timer) -> None:
-        if timer.period is None:
-            timer.fn(*timer.args)
-            return
-        first, k, *user_args = timer.args
-        timer.fn(*user_args)
-        if not timer.cancelled:
-            k[0] += 1
-            timer.when = first + k[0] * timer.period
-            self._push(timer)
+        timer.fn(*timer.args)
+        if timer.period is not None and not timer.cancelled:
+            k = timer.k + 1
+            timer.k = k
+            timer.when = when = timer.first + k * timer.period
+            heapq.heappush(self._heap, (when, next(self._seq), timer))
 
     def next_event_time(self) -> float | None:
         while self._heap and self._heap[0][2].cancelled:

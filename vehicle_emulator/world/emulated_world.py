@@ -306,7 +306,16 @@ class HovercraftWorld(EmulatedWorld):
         return thrust_force(rpm, ang, self.truth)
 
     def _step(self, h: float) -> None:
-        fx, fy = self._force_over(h)
+        # _force_over(h), servo.advance(h) and the motor's new speed, each computed once (the same values)
+        motor, servo = self.motor, self.servo
+        rpm0, target = motor.rpm, motor.target
+        rpm1 = target + (rpm0 - target) * motor._decay(h)
+        ang1 = servo.angle_after(h)
+        rpm = 0.5 * (rpm0 + rpm1)
+        if rpm == 0.0:
+            fx = fy = 0.0
+        else:
+            fx, fy = thrust_force(rpm, 0.5 * (servo.angle + ang1), self.truth)
         ground = 1.0 - self.lift
         body = self.body
         tr = self.truth
@@ -322,8 +331,8 @@ class HovercraftWorld(EmulatedWorld):
             self.stuck = False
             self.gax = self.gay = 0.0
             body.step(h, fx, fy)
-        self.servo.advance(h)
-        self.motor.advance(h, self.esc.output)
+        servo.angle = ang1
+        motor.advance(h, self.esc.output, rpm1)
         target = 1.0 if self.lift_cmd else 0.0
         if self.lift != target:
             self.lift = target + (self.lift - target) * math.exp(-h / tr.lift_tau)

@@ -78,11 +78,12 @@ class Motor:
         e = self._decay(h)
         return self.revs + (self.target * h + (self.rpm - self.target) * self.tau * (1.0 - e)) / 60.0
 
-    def advance(self, h: float, drive: float) -> None:
+    def advance(self, h: float, drive: float, rpm_after: float | None = None) -> None:
+        """Advance ``h`` s at ESC drive ``drive``; ``rpm_after``: :meth:`rpm_after` of ``h`` if known."""
         if h <= 0.0:
             return
         self.revs = self.revs_after(h)
-        self.rpm = self.rpm_after(h)
+        self.rpm = self.rpm_after(h) if rpm_after is None else rpm_after
         sag = self.truth.battery_sag_per_min
         if sag and drive:
             self.used_s += abs(drive) * h
