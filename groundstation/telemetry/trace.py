@@ -21,6 +21,7 @@ import io
 from array import array
 import math
 import os
+import re
 from pathlib import Path
 from typing import Iterable
 
@@ -41,6 +42,9 @@ UNITS = {
     "rudder_pulse_us": "us", "thrust_rpm": "rpm", "law": "", "mode": "", "phase": "",
 }
 TEXT_COLUMNS = {"law", "mode"}
+# a cell csv.writer would quote (QUOTE_MINIMAL: the delimiter, the quote character, a line break); a joined
+# line without any needs none.  An empty single cell is quoted too (a row that would read back as no row).
+_NEEDS_QUOTING = re.compile(r'[,"\r\n]|^$')
 _CORE_SET = frozenset(CORE_COLUMNS)
 
 
@@ -148,6 +152,10 @@ class TraceWriter:
         self._writerow(self.columns)
 
     def _writerow(self, cells: list) -> None:
+        line = ",".join(cells)
+        if _NEEDS_QUOTING.search(line) is None:     # what csv.writer writes for cells it need not quote
+            self._f.append((line + "\r\n").encode())
+            return
         self._line.seek(0)
         self._line.truncate()
         self._w.writerow(cells)

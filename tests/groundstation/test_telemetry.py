@@ -314,3 +314,24 @@ def test_ideal_comparison_and_json(tmp_path):
     assert out["link"] == {"gs": {"msgs_in": 10, "lost": 1}}
     p = metrics.write_metrics(tmp_path / "metrics.json", out)
     assert json.loads(p.read_text())["summary"]["settling_time_s"] == pytest.approx(2.0 * math.log(20.0), abs=0.02)
+
+
+from hypothesis import given, settings, strategies as _st
+
+
+@settings(max_examples=400, deadline=None)
+@given(cells=_st.lists(_st.text(alphabet='ab ,"\r\n.1-', max_size=4), min_size=1, max_size=5))
+def test_trace_rows_are_written_as_csv_writer_writes_them(tmp_path_factory, cells):
+    """TraceWriter joins the cells itself when none needs quoting: the bytes are csv.writer's either way."""
+    import csv
+    import io
+
+    from groundstation.telemetry.trace import TraceWriter
+
+    path = tmp_path_factory.mktemp("csv") / "t.csv"
+    w = TraceWriter(path)
+    w._writerow(cells)
+    w.close()
+    want = io.StringIO()
+    csv.writer(want).writerow(cells)
+    assert path.read_bytes() == want.getvalue().encode()
