@@ -235,8 +235,22 @@ def as_trace(obj):
 
 def write_trace(path: str | os.PathLike, rows) -> Path:
     """Write a trace (row dicts, a :class:`TraceRecorder` or an :class:`ArrayTrace`) to ``path`` as CSV."""
-    rec = rows if isinstance(rows, TraceRecorder) else TraceRecorder(getattr(rows, "rows", rows))
-    return rec.save(path)
+    if isinstance(rows, TraceRecorder):
+        return rows.save(path)
+    rows = list(getattr(rows, "rows", rows))
+    columns = list(CORE_COLUMNS)            # TraceRecorder's columns: the core ones, then others as first seen
+    seen = set(columns)
+    for r in rows:
+        if not _CORE_SET.issubset(r):
+            raise ValueError(f"trace row lacks columns {[c for c in CORE_COLUMNS if c not in r]}")
+        for k in r:
+            if k not in seen:
+                seen.add(k)
+                columns.append(k)
+    with TraceWriter(path, columns=columns) as w:
+        for r in rows:
+            w.write(r)
+    return Path(path)
 
 
 def read_trace_columns(path: str | os.PathLike, *, link: dict | None = None, meta: dict | None = None) -> ArrayTrace:
