@@ -31,7 +31,7 @@ from typing import Callable, Protocol
 class Timer:
     """Handle of a scheduled event; ``cancel()`` stops it (and, for a periodic timer, all later ones)."""
 
-    __slots__ = ("when", "fn", "args", "period", "cancelled")
+    __slots__ = ("when", "fn", "args", "period", "cancelled", "first", "k")
 
     def __init__(self, when: float, fn: Callable, args: tuple, period: float | None) -> None:
         self.when = when
@@ -39,6 +39,8 @@ class Timer:
         self.args = args
         self.period = period
         self.cancelled = False
+        self.first = when       # a periodic timer's k-th call is at first + k * period (drift-free)
+        self.k = 0
 
     def cancel(self) -> None:
         self.cancelled = True
@@ -61,6 +63,9 @@ class _EventLoop:
         self._heap: list[tuple[float, int, Timer]] = []
         self._seq = itertools.count()
         self._stopped = False
+        # True while ``run_until`` dispatches events: a reader can tell an event at the present instant (events
+        # of that instant may still be due) from a look after the run has stopped there (none are)
+        self.running = False
 
     # -- scheduling -------------------------------------------------------------------------------
     def call_at(self, when: float, fn: Callable, *args) -> Timer:
@@ -77,8 +82,6 @@ class _EventLoop:
             raise ValueError(f"period must be positive, got {period}")
         first = self.now() if start is None else float(start)
         timer = Timer(first, fn, args, float(period))
-        timer_k = [0]
-        timer.args = (first, timer_k) + args  # bookkeeping kept on the timer itself
         self._push(timer)
         return timer
 
@@ -86,15 +89,12 @@ class _EventLoop:
         heapq.heappush(self._heap, (timer.when, next(self._seq), timer))
 
     def _fire(self, timer: Timer) -> None:
-        if timer.period is None:
-            timer.fn(*timer.args)
-            return
-        first, k, *user_args = timer.args
-        timer.fn(*user_args)
-        if not timer.cancelled:
-            k[0] += 1
-            timer.when = first + k[0] * timer.period
-            self._push(timer)
+        timer.fn(*timer.args)
+        if timer.period is not None and not timer.cancelled:
+            k = timer.k + 1
+            timer.k = k
+            timer.when = when = timer.first + k * timer.period
+            heapq.heappush(self._heap, (when, next(self._seq), timer))
 
     def next_event_time(self) -> float | None:
         while self._heap and self._heap[0][2].cancelled:
@@ -134,15 +134,19 @@ class VirtualClock(_EventLoop):
 
     def run_until(self, t_end: float) -> None:
         self._stopped = False
-        while not self._stopped:
-            self._drain_pending()
-            t = self.next_event_time()
-            if t is None or t > t_end:
-                break
-            _, _, timer = heapq.heappop(self._heap)
-            if t > self._now:
-                self._now = t
-            self._fire(timer)
+        self.running = True
+        try:
+            while not self._stopped:
+                self._drain_pending()
+                t = self.next_event_time()
+                if t is None or t > t_end:
+                    break
+                _, _, timer = heapq.heappop(self._heap)
+                if t > self._now:
+                    self._now = t
+                self._fire(timer)
+        finally:
+            self.running = False
         if not self._stopped and t_end > self._now:
             self._now = float(t_end)
 
@@ -265,6 +269,7 @@ class WallClock(_EventLoop):
         """Run events until the wall clock reaches ``t_end`` (``float('inf')`` = until ``stop()``)."""
         self._loop_thread = threading.get_ident()
         self._stopped = False
+        self.running = True
         inbox = self._inbox
         monotonic = time.monotonic
         try:
@@ -301,3 +306,4 @@ class WallClock(_EventLoop):
                     item[0](*item[1])
         finally:
             self._loop_thread = None
+            self.running = False

@@ -21,6 +21,7 @@ import io
 from array import array
 import math
 import os
+import re
 from pathlib import Path
 from typing import Iterable
 
@@ -41,9 +42,19 @@ UNITS = {
     "rudder_pulse_us": "us", "thrust_rpm": "rpm", "law": "", "mode": "", "phase": "",
 }
 TEXT_COLUMNS = {"law", "mode"}
+# a cell csv.writer would quote (QUOTE_MINIMAL: the delimiter, the quote character, a line break); a joined
+# line without any needs none.  An empty single cell is quoted too (a row that would read back as no row).
+_NEEDS_QUOTING = re.compile(r'[,"\r\n]|^$')
+_CORE_SET = frozenset(CORE_COLUMNS)
 
 
 def _fmt(v) -> str:
+    """A cell's text: '' for None, 1/0 for a bool, an integer as is, a float in 10 significant digits."""
+    t = type(v)
+    if t is float:                      # the common cell first
+        return "nan" if v != v else format(v, ".10g")
+    if t is str:
+        return v
     if v is None:
         return ""
     if isinstance(v, bool):
@@ -137,24 +148,31 @@ class TraceWriter:
     def _header(self, cols: list[str]) -> None:
         core = list(CORE_COLUMNS)
         self.columns = core + [c for c in cols if c not in core]
+        self._known = frozenset(self.columns)
         self._writerow(self.columns)
 
     def _writerow(self, cells: list) -> None:
+        line = ",".join(cells)
+        if _NEEDS_QUOTING.search(line) is None:     # what csv.writer writes for cells it need not quote
+            self._f.append((line + "\r\n").encode())
+            return
         self._line.seek(0)
         self._line.truncate()
         self._w.writerow(cells)
         self._f.append(self._line.getvalue().encode())
 
     def write(self, row: dict) -> None:
-        missing = [c for c in CORE_COLUMNS if c not in row]
-        if missing:
+        if not _CORE_SET.issubset(row):
+            missing = [c for c in CORE_COLUMNS if c not in row]
             raise ValueError(f"trace row lacks columns {missing}")
         if self.columns is None:
             self._header(list(row))
-        extra = [k for k in row if k not in self.columns]
-        if extra:
-            raise ValueError(f"trace row has columns not in the header: {extra}")
-        self._writerow([_fmt(row.get(c)) for c in self.columns])
+        if not self._known.issuperset(row):
+            extra = [k for k in row if k not in self._known]
+            if extra:
+                raise ValueError(f"trace row has columns not in the header: {extra}")
+        get = row.get
+        self._writerow([_fmt(get(c)) for c in self.columns])
         self.rows += 1
 
     def flush(self) -> None:
@@ -217,8 +235,22 @@ def as_trace(obj):
 
 def write_trace(path: str | os.PathLike, rows) -> Path:
     """Write a trace (row dicts, a :class:`TraceRecorder` or an :class:`ArrayTrace`) to ``path`` as CSV."""
-    rec = rows if isinstance(rows, TraceRecorder) else TraceRecorder(getattr(rows, "rows", rows))
-    return rec.save(path)
+    if isinstance(rows, TraceRecorder):
+        return rows.save(path)
+    rows = list(getattr(rows, "rows", rows))
+    columns = list(CORE_COLUMNS)            # TraceRecorder's columns: the core ones, then others as first seen
+    seen = set(columns)
+    for r in rows:
+        if not _CORE_SET.issubset(r):
+            raise ValueError(f"trace row lacks columns {[c for c in CORE_COLUMNS if c not in r]}")
+        for k in r:
+            if k not in seen:
+                seen.add(k)
+                columns.append(k)
+    with TraceWriter(path, columns=columns) as w:
+        for r in rows:
+            w.write(r)
+    return Path(path)
 
 
 def read_trace_columns(path: str | os.PathLike, *, link: dict | None = None, meta: dict | None = None) -> ArrayTrace:
