@@ -55,12 +55,13 @@ def run_task(task) -> dict:
         else:
             tmp = tempfile.mkdtemp(prefix="hover-sweep-")
             out = Path(tmp) / "run"
-        opts = RunOptions(out=str(out), plots=bool(t.get("plots")), quiet=True,
-                          row_figures=figure_function(t.get("figures")))
-        if t.get("options") is not None:       # sim: the command's own options (plots, ...)
-            opts = t["options"]
-        with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(ebuf):
-            outcome = run_one(mission, out, opts)
+        with figure_recorder(t.get("figures")) as record:
+            opts = RunOptions(out=str(out), plots=bool(t.get("plots")), quiet=True,
+                              row_figures=figure_function(t.get("figures"), record))
+            if t.get("options") is not None:       # sim: the command's own options (plots, ...)
+                opts = t["options"]
+            with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(ebuf):
+                outcome = run_one(mission, out, opts)
         res.update(verdict=outcome.verdict, metrics=outcome.metrics)
     except UserError as exc:
         res.update(error=" ".join(str(exc).split()), exit_code=exc.exit_code)
@@ -74,12 +75,28 @@ def run_task(task) -> dict:
     return res
 
 
-def figure_function(name: str | None):
+def figure_function(name: str | None, record=None):
+    """The function of figure set ``name`` (None: no figures); with ``record`` (what the set's recorder
+    gathered while the run flew) as its third argument."""
     if not name:
         return None
     from .figures import figure_set
 
-    return figure_set(name)
+    fn = figure_set(name)
+    if record is None:
+        return fn
+    return lambda mission, rows: fn(mission, rows, record)
+
+
+def figure_recorder(name: str | None):
+    """The context manager a figure set watches the run with (:data:`~.figures.FIGURE_RECORDERS`; entered
+    around the run), or a null one whose value is None."""
+    if name:
+        from .figures import FIGURE_RECORDERS
+
+        if name in FIGURE_RECORDERS:
+            return FIGURE_RECORDERS[name]()
+    return contextlib.nullcontext()
 
 
 def _worker_init() -> None:
@@ -204,11 +221,9 @@ def run_missions_in_pool(todo, opts, workers: int) -> list:
             for (m, out), r in zip(todo, results)]
 
 
-def study_figures(jobs, figures: str, workers: int = 1) -> dict:
-    """A study script's runs (benchmarks/delay_compensation.py, allocation_direction.py, bench_control.py):
-    ``jobs`` are (key, mission name or file, settings, seed); each is flown as a sweep task with the figure set
-    ``figures``, in ``workers`` processes.  Returns key -> the run's figures plus ``wall_s``; a failed run is a
-    RuntimeError naming its key."""
+def study_tasks(jobs, figures: str | None) -> tuple[list, list]:
+    """(keys, tasks) of a study script's jobs, nothing run: ``jobs`` are (key, mission name or file, settings,
+    seed); each a sweep task (:func:`groundstation.sweep.grid.point_tasks`) with the figure set ``figures``."""
     from ..mission import find_mission, read_mission_doc
     from .grid import point_tasks
 
@@ -221,6 +236,15 @@ def study_figures(jobs, figures: str, workers: int = 1) -> dict:
         keys += [k for k, _, _, _ in mine]
     for i, t in enumerate(tasks):
         t.run = i
+    return keys, tasks
+
+
+def study_figures(jobs, figures: str, workers: int = 1) -> dict:
+    """A study script's runs (benchmarks/delay_compensation.py, allocation_direction.py, bench_control.py,
+    heading_real_fidelity.py): ``jobs`` are (key, mission name or file, settings, seed); each is flown as a sweep
+    task with the figure set ``figures`` (:func:`study_tasks`), in ``workers`` processes.  Returns key -> the
+    run's figures plus ``wall_s``; a failed run is a RuntimeError naming its key."""
+    keys, tasks = study_tasks(jobs, figures)
     out = {}
     for key, r in zip(keys, run_tasks(tasks, workers=workers)):
         if r["error"]:

@@ -15,9 +15,17 @@ All figures are on the *true* state (HOVER_SIM_TRUTH) at the controller steps; r
   second, and the mission's headline figure (energy, velocity or turn-rate error, heading error, waypoints).
 * ``control_goals`` (docs/control.md, issue 18; ``benchmarks/bench_control.py``): the turn's, the waypoints' or
   the stop's figures, by the mission's first law.
+* ``heading`` (docs/control.md, "Heading at real fidelity"; ``benchmarks/heading_real_fidelity.py``): a heading
+  mission's final error, the largest |error| of the last 5 s, the settling time, law switches per second, fan
+  reversals, the final speed and |Ω|; the ideal twin's same figures; the band B and whether the run passes
+  (:func:`heading_run_passes`).  The study's choice of a setting over many runs is :func:`choose_heading_setting`.
+* ``heading_diagnose`` (the script's ``--mode diagnose``): :func:`heading_diagnosis` — what blocks step (5) of
+  the proportional law, and step (8)'s provisioning on the turn steps (:func:`turn_log`, recorded while the run
+  flies: :data:`FIGURE_RECORDERS`).
 """
 from __future__ import annotations
 
+import contextlib
 import math
 
 from ..control.laws import lyapunov_2_14
@@ -312,6 +320,228 @@ def control_goals(mission, rows) -> dict:
     return stop_figures(rows, VehicleParams.from_vehicle(mission.vehicle))
 
 
+# -- heading (docs/control.md, "Heading at real fidelity"; benchmarks/heading_real_fidelity.py) ------------------
+HEADING_LAST_S = 5.0          # the run's last 5 s: the largest |error| there
+HEADING_FINAL_STEPS = 25      # the final error, speed and |Omega|: means over the last 25 controller steps (0.5 s)
+
+
+def heading_errors_deg(rows, target: float):
+    """The heading error of each row against ``target`` (rad), wrapped to [-180, 180) deg."""
+    import numpy as np
+
+    th = np.array([r["theta"] for r in rows], float)
+    return np.degrees(np.remainder(th - target + math.pi, 2 * math.pi) - math.pi)
+
+
+def settling_time_s(t, err_deg, band_deg: float) -> float:
+    """The first time after which |error| stays within ``band_deg`` to the end (inf if it ends outside)."""
+    import numpy as np
+
+    out = np.abs(err_deg) > band_deg
+    if out[-1]:
+        return math.inf
+    idx = np.nonzero(out)[0]
+    return float(t[0] if len(idx) == 0 else t[idx[-1] + 1])
+
+
+def heading_run_figures(rows, target: float, duration: float, tolerance_deg: float) -> dict:
+    """One heading run's figures (rows with a finite true state): ``final_deg`` (mean error of the last 0.5 s),
+    ``max_last5_deg`` (largest |error| in the last 5 s), ``settle_s`` (:func:`settling_time_s` within
+    tolerance + :data:`INS_ALLOWANCE_DEG`), ``switches_per_s`` (the law's stop/turn switches per second of the
+    mission), ``reversals`` (sign changes of the commanded fan RPM, zeros skipped), ``speed_end`` (m/s) and
+    ``omega_end`` (|Omega|, rad/s) over the last 0.5 s.  Rows without ``thrust_rpm`` (the ideal twin) count 0."""
+    import numpy as np
+
+    err = heading_errors_deg(rows, target)
+    t = np.array([r["t"] for r in rows], float)
+    rpm = np.array([r.get("thrust_rpm", 0.0) for r in rows], float)
+    nz = rpm[rpm != 0]
+    n = HEADING_FINAL_STEPS
+    return {
+        "final_deg": float(np.mean(err[-n:])),
+        "max_last5_deg": float(np.max(np.abs(err[t > t[-1] - HEADING_LAST_S]))),
+        "settle_s": settling_time_s(t, err, tolerance_deg + INS_ALLOWANCE_DEG),
+        "switches_per_s": float(rows[-1]["switches"]) / duration,
+        "reversals": int(np.sum(nz[1:] * nz[:-1] < 0)) if len(nz) > 1 else 0,
+        "speed_end": float(np.mean([math.hypot(r["vx"], r["vy"]) for r in rows[-n:]])),
+        "omega_end": float(np.mean([abs(r["omega"]) for r in rows[-n:]])),
+    }
+
+
+def heading_pass_band_deg(variant: str, tolerance_deg: float, ideal_final_deg: float | None = None) -> float:
+    """The band B a run must end in: δ for bang-bang; for the proportional law, which keeps a steady-state
+    error even in the ideal model (§6.1.6), max(δ, |the ideal twin's final error|) — the acceptance's rule."""
+    if variant == "proportional" and ideal_final_deg is not None:
+        return max(tolerance_deg, abs(ideal_final_deg))
+    return tolerance_deg
+
+
+def heading_run_passes(f: dict, band: float) -> bool:
+    """The study's rule, step 1: a run passes when its final error is within the band B and the largest |error|
+    of its last 5 s within B + the INS allowance (2 deg, as tests/acceptance/test_real_fidelity.py)."""
+    return abs(f["final_deg"]) <= band and f["max_last5_deg"] <= band + INS_ALLOWANCE_DEG
+
+
+def choose_heading_setting(results: dict):
+    """The study's rule, fixed before its sweep was run: ``results`` maps a setting (any hashable; the script's
+    (params, delay compensation)) to the (figures, band) of every run of it (all scenarios, all seeds).
+    Step 2: a setting passes when every run passes (:func:`heading_run_passes`); step 3: among the passing
+    settings the smallest band, then the fastest (the smallest worst ``settle_s``), then delay compensation off
+    (the simpler loop; the setting's last element).  Returns the chosen setting, or None when none passes."""
+    passing = []
+    for key, runs in results.items():
+        if runs and all(heading_run_passes(f, b) for f, b in runs):
+            passing.append((max(b for _, b in runs), max(f["settle_s"] for f, _ in runs), key[-1], key))
+    if not passing:
+        return None
+    return min(passing, key=lambda x: (x[0], x[1], x[2]))[3]
+
+
+def heading(mission, rows) -> dict:
+    """The ``heading`` figure set of one run of a heading mission (its first phase): :func:`heading_run_figures`
+    of the run, ``ideal`` the same of its ideal twin (:func:`groundstation.runs.driver.simulate_ideal_rows`),
+    ``band_deg`` (:func:`heading_pass_band_deg`) and ``passes`` (:func:`heading_run_passes`)."""
+    from ..runs.driver import simulate_ideal_rows
+
+    p = mission.phases[0].params
+    duration = float(mission.duration)
+    out = heading_run_figures(finite_rows(rows), p["heading"], duration, p["tolerance_deg"])
+    ideal = heading_run_figures(simulate_ideal_rows(mission), p["heading"], duration, p["tolerance_deg"])
+    band = heading_pass_band_deg(p.get("variant"), p["tolerance_deg"], ideal["final_deg"])
+    out.update(ideal=ideal, band_deg=band, passes=heading_run_passes(out, band))
+    return out
+
+
+def stillness_diagnosis(rows, target: float, tolerance_deg: float, k: float, vehicle, tau: float = 0.25) -> dict:
+    """What blocks step (5) in one run.  Over the controller steps in mode "stop" with the estimate's heading
+    error outside δ (after the first second): the fraction where eq. 2.48, V < ε(−J k θ̂), holds on the truth, on
+    the raw estimate and on the estimate's velocities low-passed with ``tau``; the median of V/ε for each; and per
+    stop episode the c = Π + d P_Y of the truth at its start (law 2.16 changes c only by ċ = −d P_X Π/J) with
+    :func:`~groundstation.control.heading.reentry_error_min` of it and the truth heading's drift over the
+    episode."""
+    import numpy as np
+
+    from ..control import laws
+    from ..control.heading import reentry_error_min
+
+    p = VehicleParams.from_vehicle(vehicle)
+    col = {n: np.array([r[n] for r in rows], float)
+           for n in ("t", "theta", "est_theta", "vx", "vy", "omega", "est_vx", "est_vy", "est_omega")}
+    t = col["t"]
+    err_t, err_e = wrap_angle(col["theta"] - target), wrap_angle(col["est_theta"] - target)
+    mode = np.array([r["mode"] for r in rows])
+
+    def energy(vx, vy, om):   # eq. 2.14 on the columns
+        return laws.lyapunov_2_14(p.m * vx, p.m * vy, p.J * om, p)
+
+    def lowpass(x):
+        y = np.empty_like(x)
+        y[0] = x[0]
+        for i in range(1, len(x)):
+            y[i] = y[i - 1] + (1.0 - math.exp(-(t[i] - t[i - 1]) / tau)) * (x[i] - y[i - 1])
+        return y
+
+    v_true = energy(col["vx"], col["vy"], col["omega"])
+    v_est = energy(col["est_vx"], col["est_vy"], col["est_omega"])
+    v_lp = energy(lowpass(col["est_vx"]), lowpass(col["est_vy"]), lowpass(col["est_omega"]))
+    eps = np.array([laws.epsilon_2_48(-p.J * k * e, p) for e in err_e])
+    sel = (mode == "stop") & (np.abs(err_e) > math.radians(tolerance_deg)) & (t > 1.0)
+    out = {"n": int(sel.sum())}
+    for name, v in (("truth", v_true), ("est", v_est), ("lowpass", v_lp)):
+        out[f"holds_{name}"] = float(np.mean(v[sel] < eps[sel])) if sel.any() else math.nan
+        out[f"v_over_eps_{name}"] = float(np.median(v[sel] / eps[sel])) if sel.any() else math.nan
+    c = p.J * col["omega"] + p.d * p.m * col["vy"]
+    episodes, i = [], 0
+    while i < len(mode):
+        if mode[i] == "stop" and (i == 0 or mode[i - 1] != "stop"):
+            j = i
+            while j < len(mode) and mode[j] == "stop":
+                j += 1
+            if t[j - 1] - t[i] >= 0.5:
+                episodes.append((float(t[i]), float(t[j - 1]), float(c[i]),
+                                 math.degrees(reentry_error_min(c[i], k, p)),
+                                 math.degrees(err_t[j - 1] - err_t[i])))
+            i = j
+        else:
+            i += 1
+    out["episodes"] = episodes
+    return out
+
+
+@contextlib.contextmanager
+def turn_log():
+    """Records, at every controller step of a HybridHeadingLaw in mode "turn" (after the step), the state the
+    law saw, its Π̄ and |v| of eq. 2.69 with ε = W_Π̄ (eq. 2.36): step (8)'s provisioning on the real traces.
+    Entries: (t, the law's heading error, Ω, Π̄, |v|, J k, J).  Only the lockstep run's steps are kept (the log
+    is emptied when :func:`groundstation.runs.lockstep.run_lockstep` starts: the ideal twin flown before it
+    steps the same law class)."""
+    from ..control import laws
+    from ..control.heading import HybridHeadingLaw
+    from ..runs import lockstep
+
+    log = []
+    orig, orig_run = HybridHeadingLaw.step, lockstep.run_lockstep
+
+    def step(self, t, s):
+        out = orig(self, t, s)
+        if self.mode == "turn":
+            Px, Py, Pi = s.momenta(self.p)
+            w = laws.lyapunov_2_36(Px, Py, Pi, self.pi_bar, self.p)
+            log.append((t, self.error(s), s.omega, self.pi_bar,
+                        laws.provisioning_bound_2_69(w, self.pi_bar, self.p), self.p.J * self.k, self.p.J))
+        return out
+
+    def run_lockstep(*args, **kwargs):
+        del log[:]
+        return orig_run(*args, **kwargs)
+
+    HybridHeadingLaw.step, lockstep.run_lockstep = step, run_lockstep
+    try:
+        yield log
+    finally:
+        HybridHeadingLaw.step, lockstep.run_lockstep = orig, orig_run
+
+
+def provisioning_figures(log) -> dict:
+    """From :func:`turn_log`: the fraction of turn steps where |v| (not J k |θ̂|) sets Π̄* (step 8), the fraction
+    where Π̄ points against the error (sign(Π̄) = −sign(θ̂)), and the median |Ω|/|Ω̄| (Ω̄ = Π̄/J: how far the
+    craft's turn rate is above the reference)."""
+    import numpy as np
+
+    if not log:
+        return {"v_binds": math.nan, "sign_ok": math.nan, "omega_over_ref": math.nan}
+    a = np.array(log, float)
+    err, om, pib, v, jk, J = a[:, 1], a[:, 2], a[:, 3], a[:, 4], a[:, 5], a[:, 6]
+    return {"v_binds": float(np.mean(v > jk * np.abs(err))),
+            "sign_ok": float(np.mean(np.sign(pib) == -np.sign(err))),
+            "omega_over_ref": float(np.median(np.abs(om) / np.maximum(np.abs(pib) / J, 1e-12)))}
+
+
+def heading_diagnosis(mission, rows, log) -> dict:
+    """The ``heading_diagnose`` figure set (``log``: the run's :func:`turn_log`): the run's
+    :func:`heading_run_figures` (``run``), its :func:`stillness_diagnosis` (``stillness``; k of the phase, 1 if
+    it has none), :func:`provisioning_figures` of the turn steps (``provisioning``, with ``turn_steps``), and over
+    the last 2 s (100 steps): the share of steps in mode "turn", mean V_Y and Ω, and law 2.39's bad limit point
+    V_Y = −d Π̄/J of the last Π̄ (``bad_vy``; NaN without a turn step)."""
+    import numpy as np
+
+    rows = finite_rows(rows)
+    p = mission.phases[0].params
+    d = stillness_diagnosis(rows, p["heading"], p["tolerance_deg"], p.get("k", 1.0), mission.vehicle)
+    last = rows[-100:]
+    bad_vy = -VehicleParams.from_vehicle(mission.vehicle).d * log[-1][3] / log[-1][6] if log else math.nan
+    return {"run": heading_run_figures(rows, p["heading"], float(mission.duration), p["tolerance_deg"]),
+            "stillness": d, "provisioning": provisioning_figures(log), "turn_steps": len(log),
+            "in_turn_last2s": sum(r["mode"] == "turn" for r in last) / len(last),
+            "vy_end": float(np.mean([r["vy"] for r in last])), "omega_end": float(np.mean([r["omega"] for r in last])),
+            "bad_vy": bad_vy}
+
+
+# figure sets that watch the run as it flies: name -> a context manager entered around the run, whose value is
+# handed to the set's function as its third argument (groundstation/sweep/engine.py, run_task)
+FIGURE_RECORDERS = {"heading_diagnose": turn_log}
+
+
 # name -> (function, main figures for sweep.md: (key, how the worst is taken: "max" | "min" | "abs"))
 FIGURE_SETS = {
     "delay_compensation": (delay_compensation, (("t_below_10pct_s", "max"), ("t_below_2pct_s", "max"),
@@ -325,6 +555,11 @@ FIGURE_SETS = {
     "control_goals": (control_goals, (("time_s", "max"), ("rms_deg", "max"), ("worst_deg", "max"),
                                       ("switches", "max"), ("corner_m", "max"), ("home_s", "max"),
                                       ("t_0p1pct_s", "max"), ("omega_end", "max"), ("v_end", "max"))),
+    "heading": (heading, (("final_deg", "abs"), ("max_last5_deg", "max"), ("settle_s", "max"),
+                          ("switches_per_s", "max"), ("reversals", "max"), ("speed_end", "max"),
+                          ("omega_end", "max"), ("band_deg", "max"), ("passes", "min"))),
+    "heading_diagnose": (heading_diagnosis, (("run.final_deg", "abs"), ("stillness.holds_truth", "min"),
+                                            ("provisioning.v_binds", "max"), ("turn_steps", "max"))),
 }
 
 
