@@ -298,6 +298,7 @@ def study_from_sweep(path: str):
         fig.update(reversals=int(r["figures.reversals"]), band_deg=float(r["figures.band_deg"]),
                    passes=r["figures.passes"] == "True",
                    ideal={k: float(r[f"figures.ideal.{k}"]) for k in RUN_KEYS})
+        fig["ideal"]["reversals"] = int(r["figures.ideal.reversals"])
         done[(sc, v, int(r["seed"]), params, dc)] = fig
     return {v: list(s) for v, s in settings.items()}, scenarios, seeds, done
 
