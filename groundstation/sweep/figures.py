@@ -1,7 +1,8 @@
 """Study figures: what a study computes from a run's trace rows beyond ``metrics.json`` (a sweep's
 ``figures = "NAME"``; kept in the run's ``metrics.json`` under ``figures`` and in ``sweep.csv`` as
-``figures.*``).  The study scripts (``benchmarks/delay_compensation.py``, ``benchmarks/allocation_direction.py``)
-run their grids through the sweep engine and build their tables from these same figures.
+``figures.*``).  The study scripts (``benchmarks/delay_compensation.py``, ``benchmarks/allocation_direction.py``,
+``benchmarks/heading_real_fidelity.py``) run their grids through the sweep engine and build their tables from
+these same figures.
 
 All figures are on the *true* state (HOVER_SIM_TRUTH) at the controller steps; rows whose true ``vx`` is NaN
 (before the first truth sample) are left out.

@@ -5,10 +5,11 @@ script's table from a sweep's sweep.csv equal to the one from the runs themselve
 import collections
 import contextlib
 import csv
-import importlib.util
+import importlib
 import io
 import json
 import math
+import sys
 from pathlib import Path
 
 import pytest
@@ -21,12 +22,14 @@ from groundstation.sweep.spec import load_spec
 from sweep_helpers import REPO
 
 
-def _script():
-    spec = importlib.util.spec_from_file_location("heading_real_fidelity",
-                                                  REPO / "benchmarks" / "heading_real_fidelity.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+@pytest.fixture(scope="module")
+def h():
+    """benchmarks/heading_real_fidelity.py, imported (so the script is checked too)."""
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    try:
+        return importlib.import_module("heading_real_fidelity")
+    finally:
+        sys.path.remove(str(REPO / "benchmarks"))
 
 
 def _as_data(tasks) -> collections.Counter:
@@ -36,10 +39,9 @@ def _as_data(tasks) -> collections.Counter:
 
 
 @pytest.mark.parametrize("variant", ["bang_bang", "proportional"])
-def test_definition_is_the_scripts_sweep(variant):
+def test_definition_is_the_scripts_sweep(h, variant):
     """`hover-gs sweep heading_<law> --seeds 1` flies the mission documents the script's `--mode sweep --laws
     <law> --seeds 1` builds for its default grid (SWEEP x tolerances x compensation), no more, no fewer."""
-    h = _script()
     sweep = load_spec(h.SWEEP_SPECS[variant], seeds="1")
     assert sweep.figures == "heading"
     _pts, tasks, _missions = prepared(sweep)
@@ -49,10 +51,9 @@ def test_definition_is_the_scripts_sweep(variant):
     assert _as_data(tasks) == _as_data(script_tasks)
 
 
-def test_a_setting_resets_what_it_does_not_sweep():
+def test_a_setting_resets_what_it_does_not_sweep(h):
     """The study's setting replaces the phase's law parameters: the proportional missions' k1 = 6 and
     stillness_tau_s = 0.25 ([phase.real]) become the law's defaults (1 kg/s, off) unless the setting names them."""
-    h = _script()
     st = h.job_settings("rest", "proportional", (("tolerance_deg", 3.0), ("k", 2.0), ("k2", 10.0)), True)
     assert st == {"fidelity": "real", "k1": 1.0, "stillness_tau_s": 0.0, "tolerance_deg": 3.0, "k": 2.0,
                   "k2": 10.0, "delay_compensation": True}
@@ -152,10 +153,9 @@ def test_choose_follows_the_rule():
     assert choose_heading_setting({(a, True): [(bad, 1.0)], (b, False): []}) is None
 
 
-def test_script_table_from_a_sweep_csv(tmp_path):
+def test_script_table_from_a_sweep_csv(h, tmp_path):
     """The script's sweep table and choice from a sweep's sweep.csv are those it prints from the same runs'
     figures in memory (the CSV keeps every figure exactly); two short missions, one setting, two seeds."""
-    h = _script()
     spec = tmp_path / "hbb.toml"
     spec.write_text('mission = ["heading_rest_bang_bang", "heading_trial_bang_bang"]\nseeds = "1-2"\n'
                     'figures = "heading"\n[fixed]\nfidelity = "real"\nduration = 2.0\n'
@@ -182,9 +182,9 @@ def test_script_table_from_a_sweep_csv(tmp_path):
     assert from_csv == done                                     # every figure, == after the CSV round trip
 
 
-def test_from_sweep_refuses_a_csv_without_heading_figures(tmp_path, capsys):
+def test_from_sweep_refuses_a_csv_without_heading_figures(h, tmp_path, capsys):
     p = tmp_path / "sweep.csv"
     p.write_text("run,point,k1,seed,verdict,error,mission\n0,0,1.0,1,clean,,zero_velocity\n")
-    assert _script().main(["--from-sweep", str(p)]) == 2
+    assert h.main(["--from-sweep", str(p)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--from-sweep" in err and "figures" in err
