@@ -61,16 +61,21 @@ __all__ = ["INS_ALLOWANCE_DEG", "band_deg", "choose", "run_passes"]
 
 SCENARIOS = ("rest", "nonzero", "trial")
 VARIANTS = ("bang_bang", "proportional", "smooth")
-# The sweep grid.  |Ω̄| of the thesis simulator: 1.5 rad/s; k: 1.0 1/s; δ: 1 deg (§6.1.6).
-SWEEP = {
-    "bang_bang": {"omega": (0.3, 0.5, 0.8, 1.5), "k2": (2.5, 10.0, 20.0)},
-    "proportional": {"k": (0.5, 1.0, 2.0), "k2": (2.5, 10.0, 20.0)},
-}
-SWEEP_TOLERANCES_DEG = (1.0, 2.0, 3.0)
-SWEEP_DC = (False, True)
-# missions/sweeps/*.toml: the default grid of each law as a sweep definition
+# The default sweep grid of each law: its sweep definition, missions/sweeps/<name>.toml (|Ω̄| of the thesis
+# simulator: 1.5 rad/s; k: 1.0 1/s; δ: 1 deg, §6.1.6)
 SWEEP_SPECS = {"bang_bang": "heading_bang_bang", "proportional": "heading_proportional"}
 NOT_LAW_PARAMETERS = ("law", "variant", "heading", "until", "real")
+
+
+def default_grid(variant: str) -> tuple[dict, tuple, tuple]:
+    """The default sweep grid of ``variant``, from its sweep definition (:data:`SWEEP_SPECS`): ({law parameter:
+    values} of its axes other than the tolerance and delay compensation, the tolerances δ (deg), the delay
+    compensation settings)."""
+    from groundstation.sweep.spec import load_spec
+
+    axes = {a.name: tuple(a.labels) for a in load_spec(SWEEP_SPECS[variant]).axes}
+    tolerances, dcs = axes.pop("tolerance_deg"), axes.pop("delay_compensation")
+    return axes, tolerances, dcs
 
 
 def mission_name(scenario: str, variant: str) -> str:
@@ -124,18 +129,21 @@ def fly_jobs(tasks, workers: int = 1, figures: str = "heading") -> dict:
     return study_figures(jobs_for(tasks), figures, workers)
 
 
-def sweep_settings(variant: str, grid: dict | None = None, tolerances=SWEEP_TOLERANCES_DEG, dcs=SWEEP_DC):
-    """Every (params, delay_compensation) of the sweep grid for ``variant``: params is a tuple of (name, value)
-    pairs, tolerance_deg first."""
+def sweep_settings(variant: str, grid: dict | None = None, tolerances=None, dcs=None):
+    """Every (params, delay_compensation) of the sweep grid for ``variant`` (each of ``grid``, ``tolerances``
+    and ``dcs`` None: :func:`default_grid`'s): params is a tuple of (name, value) pairs, tolerance_deg first."""
     import itertools
 
-    grid = SWEEP[variant] if grid is None else grid
+    if grid is None or tolerances is None or dcs is None:
+        own = default_grid(variant)
+        grid, tolerances, dcs = (own[0] if grid is None else grid, own[1] if tolerances is None else tolerances,
+                                 own[2] if dcs is None else dcs)
     names = list(grid)
     return [((("tolerance_deg", tol), *zip(names, values)), dc)
             for tol in tolerances for values in itertools.product(*(grid[n] for n in names)) for dc in dcs]
 
 
-def sweep_tasks(variant: str, scenarios, seeds, grid=None, tolerances=SWEEP_TOLERANCES_DEG, dcs=SWEEP_DC):
+def sweep_tasks(variant: str, scenarios, seeds, grid=None, tolerances=None, dcs=None):
     return [(sc, variant, s, params, dc) for params, dc in sweep_settings(variant, grid, tolerances, dcs)
             for sc in scenarios for s in seeds]
 
@@ -198,14 +206,21 @@ def main_diagnose(a, seeds) -> None:
     params = None
     if grid:
         params = tuple((n, v[0]) for n, v in
-                       (("tolerance_deg", (float(a.tolerances.split(",")[0]),)), *grid.items()))
-    dc = None if a.dc == "off,on" else {"off": False, "on": True}[a.dc]
+                       (("tolerance_deg", parse_tolerances(a.tolerances, "proportional")[:1]), *grid.items()))
+    dc = None if a.dc is None or a.dc == "off,on" else {"off": False, "on": True}[a.dc]
     tasks = [(sc, "proportional", s, params, dc) for sc in a.scenarios.split(",") for s in seeds]
     print(f"# proportional, {dict(params) if params else 'the missions parameters'}, delay compensation "
           f"{'mission' if dc is None else dc} (commit {_commit()})")
     done = fly_jobs(tasks, a.jobs, figures="heading_diagnose")
     for t in tasks:
         print(diagnosis_line(t[0], t[2], done[t]), flush=True)
+
+
+def parse_tolerances(text: str | None, variant: str | None) -> tuple:
+    """``--tolerances "1,2"`` -> (1.0, 2.0); None: ``variant``'s default grid's."""
+    if text is None:
+        return default_grid(variant)[1]
+    return tuple(float(x) for x in text.split(","))
 
 
 def parse_grid(text: str | None) -> dict | None:
@@ -220,11 +235,11 @@ def parse_grid(text: str | None) -> dict | None:
 
 
 def main_sweep(a, seeds) -> None:
-    variants = [v for v in a.laws.split(",") if v in SWEEP]
+    variants = [v for v in a.laws.split(",") if v in SWEEP_SPECS]
     scenarios = a.scenarios.split(",")
     grid = parse_grid(a.grid)
-    tols = tuple(float(x) for x in a.tolerances.split(","))
-    dcs = tuple({"off": False, "on": True}[x] for x in a.dc.split(","))
+    tols = None if a.tolerances is None else parse_tolerances(a.tolerances, None)
+    dcs = None if a.dc is None else tuple({"off": False, "on": True}[x] for x in a.dc.split(","))
     settings = {v: sweep_settings(v, grid, tols, dcs) for v in variants}
     tasks = [t for v in variants for t in sweep_tasks(v, scenarios, seeds, grid, tols, dcs)]
     print(f"sweep at commit {_commit()}: {len(tasks)} lockstep runs, seeds {seeds}, scenarios {scenarios}")
@@ -318,10 +333,11 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default="1,2,3")
     ap.add_argument("--laws", default=",".join(VARIANTS))
     ap.add_argument("--scenarios", default=",".join(SCENARIOS))
-    ap.add_argument("--grid", help='sweep grid, e.g. "omega=0.3,0.5;k2=2.5,10" (default: SWEEP)')
-    ap.add_argument("--tolerances", default=",".join(f"{x:g}" for x in SWEEP_TOLERANCES_DEG),
-                    help="sweep: pointing tolerances δ, deg")
-    ap.add_argument("--dc", default="off,on", help="sweep: delay compensation settings")
+    ap.add_argument("--grid", help='sweep grid, e.g. "omega=0.3,0.5;k2=2.5,10" (default: the law\'s sweep '
+                    'definition, missions/sweeps/heading_<law>.toml)')
+    ap.add_argument("--tolerances", help="sweep: pointing tolerances δ, deg, e.g. 1,2,3 (default: the definition's)")
+    ap.add_argument("--dc", help="sweep: delay compensation settings, e.g. off,on (default: the definition's; "
+                    "diagnose: the mission's)")
     ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="worker processes")
     ap.add_argument("--from-sweep", metavar="CSV", help="no runs: the sweep table and the chosen setting from the "
                     "sweep.csv of `hover-gs sweep heading_bang_bang` (or heading_proportional)")

@@ -41,13 +41,17 @@ def _as_data(tasks) -> collections.Counter:
 @pytest.mark.parametrize("variant", ["bang_bang", "proportional"])
 def test_definition_is_the_scripts_sweep(h, variant):
     """`hover-gs sweep heading_<law> --seeds 1` flies the mission documents the script's `--mode sweep --laws
-    <law> --seeds 1` builds for its default grid (SWEEP x tolerances x compensation), no more, no fewer."""
+    <law> --seeds 1` builds for its default grid (the definition's axes, each setting through the script's
+    job_settings), no more, no fewer."""
     sweep = load_spec(h.SWEEP_SPECS[variant], seeds="1")
     assert sweep.figures == "heading"
     _pts, tasks, _missions = prepared(sweep)
     _keys, script_tasks = study_tasks(h.jobs_for(h.sweep_tasks(variant, h.SCENARIOS, [1])), "heading")
-    n = len(h.SWEEP_TOLERANCES_DEG) * len(h.SWEEP_DC) * math.prod(len(v) for v in h.SWEEP[variant].values())
-    assert len(tasks) == len(script_tasks) == 3 * n
+    grid, tolerances, dcs = h.default_grid(variant)
+    assert tolerances == (1.0, 2.0, 3.0) and dcs == (False, True)
+    assert grid == ({"omega": (0.3, 0.5, 0.8, 1.5), "k2": (2.5, 10.0, 20.0)} if variant == "bang_bang" else
+                    {"k": (0.5, 1.0, 2.0), "k2": (2.5, 10.0, 20.0)})              # docs/control.md's grid
+    assert len(tasks) == len(script_tasks) == 3 * 3 * 2 * math.prod(len(v) for v in grid.values())
     assert _as_data(tasks) == _as_data(script_tasks)
 
 
