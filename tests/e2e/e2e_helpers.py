@@ -20,6 +20,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[2]
 VEHICLE_FILE = REPO / "missions" / "vehicles" / "hoverdemon.toml"
 CONTROL_PERIOD_S = 0.020  # the 50 Hz controller rate (docs/design.md, issue 7)
+FS_TIMEOUT_S = 0.300      # the agent's FS_TIMEOUT default (docs/raspberry-pi.md's parameter table)
 STATE = ["x", "y", "theta", "vx", "vy", "omega"]
 CORE_COLUMNS = ["t", "x", "y", "theta", "vx", "vy", "omega",
                 "est_x", "est_y", "est_theta", "est_vx", "est_vy", "est_omega",
@@ -139,11 +140,21 @@ def assert_one_error_line(proc: subprocess.CompletedProcess, *needles: str, code
 
 def assert_realtime_mission_completed(proc, out: Path) -> dict:
     """A realtime mission flew to its end: exit 0 (clean) or exit 3 (completed degraded) *for late control steps
-    only* — what a busy machine does to a wall-clock loop, which the ground station must then count and say.
+    only*, and the vehicle failsafes a step that late explains — what a busy machine does to a wall-clock loop,
+    which the ground station must then count and say.
     Either way metrics.json's supervision block agrees with the exit code and the stderr line.  Returns it."""
     assert proc.returncode in (0, 3), proc.stderr
     sup = json.loads((out / "metrics.json").read_text())["meta"]["supervision"]
-    assert sup["link_lost"]["count"] == 0 and sup["vehicle_failsafes"]["count"] == 0, (sup, proc.stderr)
+    assert sup["link_lost"]["count"] == 0, (sup, proc.stderr)
+    fs = sup["vehicle_failsafes"]
+    if fs["count"]:
+        # A starved machine: a step late by FS_TIMEOUT less one period leaves the vehicle that long without a
+        # command, and it fails safe until the late command lands.  Allowed only beside such a step, and no
+        # longer in all than that lateness per failsafe (seen under load 5 on two cores: one step 0.395 s late,
+        # one failsafe of 0.08 s)
+        assert proc.returncode == 3, (sup, proc.stderr)
+        assert sup["worst_step_lateness_s"] >= FS_TIMEOUT_S - CONTROL_PERIOD_S, (sup, proc.stderr)
+        assert fs["total_s"] <= fs["count"] * sup["worst_step_lateness_s"], (sup, proc.stderr)
     if proc.returncode == 0:
         assert sup["verdict"] == "clean", sup
     else:
