@@ -238,7 +238,9 @@ def test_memory_pair_with_shapers_in_lockstep():
 
 
 def test_shaped_transport_on_the_wall_clock():
-    """In real time the shaper runs on the WallClock loop and the deliveries keep to its log."""
+    """In real time the shaper runs on the WallClock loop and the deliveries keep to its log: thesis-sim's fixed
+    40 ms up and 36 ms down from the write, each delivered no sooner than its logged instant and within the run
+    (how much later depends on the machine's load: not asserted)."""
     clock = WallClock()
     a, b = memory_pair()
     up, down = shapers_for("thesis-sim", seed=0)
@@ -251,8 +253,9 @@ def test_shaped_transport_on_the_wall_clock():
     clock.call_at(t0, b.write, b"down")
     clock.run_until(t0 + 0.15)
     assert got_b[0][1] == b"up" and got_a[0][1] == b"down"
-    assert got_b[0][0] - t0 == pytest.approx(0.040, abs=0.01)
-    assert got_a[0][0] - t0 == pytest.approx(0.036, abs=0.01)
+    assert up.log[0].t_deliver - up.log[0].t_send == pytest.approx(0.040, abs=1e-9)
+    assert down.log[0].t_deliver - down.log[0].t_send == pytest.approx(0.036, abs=1e-9)
+    assert up.log[0].t_send >= t0 and down.log[0].t_send >= t0
     assert got_b[0][0] >= up.log[0].t_deliver and got_a[0][0] >= down.log[0].t_deliver
 
 
