@@ -28,7 +28,7 @@ import numpy as np
 from .actuators.esc import ReversingEsc
 from .actuators.motor import Motor
 from .actuators.servo import Servo
-from .actuators.thrust import thrust_force
+from .actuators.thrust import ThrustOfRudder
 from ..devices.interfaces import ImuSample
 from .dynamics import RigidBody, dissipative_wrench
 from .room import Room
@@ -283,6 +283,7 @@ class HovercraftWorld(EmulatedWorld):
             raise ValueError(f"physics_dt must be in (0, 1 ms], got {physics_dt}")
         self.dt = physics_dt
         self.body = RigidBody(truth.mass, truth.lever_arm, truth.inertia, truth.dissipation)
+        self.thrust = ThrustOfRudder(truth)   # thrust_force (eq. 4.3, 4.4, Fig. 4.5) at the true RPM and angle
         self.body.set_state(initial.get("x", 0.0), initial.get("y", 0.0), initial.get("theta", 0.0),
                             initial.get("vx", 0.0), initial.get("vy", 0.0), om0)
         self.lift_cmd = bool(initial.get("lift", True))
@@ -303,7 +304,7 @@ class HovercraftWorld(EmulatedWorld):
         if rpm == 0.0:
             return 0.0, 0.0
         ang = 0.5 * (self.servo.angle + self.servo.angle_after(h))
-        return thrust_force(rpm, ang, self.truth)
+        return self.thrust(rpm, ang)
 
     def _step(self, h: float) -> None:
         # _force_over(h), servo.advance(h) and the motor's new speed, each computed once (the same values)
@@ -315,7 +316,7 @@ class HovercraftWorld(EmulatedWorld):
         if rpm == 0.0:
             fx = fy = 0.0
         else:
-            fx, fy = thrust_force(rpm, 0.5 * (servo.angle + ang1), self.truth)
+            fx, fy = self.thrust(rpm, 0.5 * (servo.angle + ang1))
         ground = 1.0 - self.lift
         body = self.body
         tr = self.truth

@@ -57,3 +57,35 @@ def thrust_force(rpm: float, phi: float, truth: VehicleTruth) -> tuple[float, fl
     else:
         t = -forward_thrust(-rpm, phi, truth) * reverse_ratio(-rpm * 1e-3, truth)
     return t * math.cos(a), t * math.sin(a)
+
+
+class ThrustOfRudder:
+    """:func:`thrust_force` for a stream of (RPM, rudder angle) pairs, the rudder's part (the force direction
+    of eq. 4.3, its cosine and sine, the rudder loss factor) kept for the last angle: the servo rests at its
+    target between commands, so the same angle comes back physics step after physics step.  The same floats
+    as :func:`thrust_force` (the same operations; ``tests/emulator/test_thrust_cache.py``)."""
+
+    __slots__ = ("truth", "_phi", "_loss", "_cos", "_sin")
+
+    def __init__(self, truth: VehicleTruth) -> None:
+        self.truth = truth
+        self._phi = None
+        self._loss = self._cos = self._sin = 0.0
+
+    def __call__(self, rpm: float, phi: float) -> tuple[float, float]:
+        if rpm == 0.0:
+            return 0.0, 0.0
+        tr = self.truth
+        if phi != self._phi:
+            a = force_angle_from_rudder(phi, tr)
+            r = phi / max(abs(tr.rudder_min), abs(tr.rudder_max))
+            self._loss = 1.0 - tr.rudder_loss * r * r
+            self._cos, self._sin = math.cos(a), math.sin(a)
+            self._phi = phi
+        if rpm > 0.0:
+            k = rpm * 1e-3
+            t = tr.c2 * k * k * self._loss
+        else:
+            k = -rpm * 1e-3
+            t = -(tr.c2 * k * k * self._loss) * reverse_ratio(-rpm * 1e-3, tr)
+        return t * self._cos, t * self._sin
