@@ -39,7 +39,7 @@ from groundstation import autopilot as autopilot_mod  # noqa: E402  (after the p
 from groundstation.control.allocation import Allocator  # noqa: E402
 from groundstation.control.laws import zero_velocity_2_16  # noqa: E402
 from groundstation.control.state import VehicleParams  # noqa: E402
-from groundstation.ins.thesis_filters import KalmanFilter  # noqa: E402
+from groundstation.ins.kalman_filter_class import kalman_filter_class  # noqa: E402
 from groundstation.mission import find_mission, load_mission  # noqa: E402
 from groundstation.runs.lockstep import run_lockstep  # noqa: E402
 from groundstation.telemetry.tlog import TlogWriter  # noqa: E402
@@ -65,6 +65,7 @@ class Yardstick:
         self.row = np.asarray(alloc.table[len(alloc.table) // 2], float)
         self.forces = np.asarray(alloc.forces, float)
         dt = 0.0065536
+        KalmanFilter = kalman_filter_class()
         self.kf1 = KalmanFilter(dim_x=2, dim_z=1)
         self.kf1.F = np.array([[1.0, dt], [0.0, 1.0]])
         self.kf1.Q = np.diag([1e-6, 1e-9])

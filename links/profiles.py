@@ -289,10 +289,6 @@ PROFILES: dict[str, LinkProfile] = _builtin_profiles()
 _AT_RATE = re.compile(r"^(?P<pairing>[a-z0-9-]+)@(?P<kbps>\d+(\.\d+)?)(k|kbps)?$")
 
 
-def profile_names() -> list[str]:
-    return list(PROFILES)
-
-
 def list_profiles() -> list[LinkProfile]:
     return list(PROFILES.values())
 

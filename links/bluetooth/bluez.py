@@ -250,10 +250,6 @@ class BluezClient:
                             f"switch it on and run `hover-gs bt scan` first")
         return _device_from(path, objs[path][DEVICE_IFACE])
 
-    def get_property(self, path: str, iface: str, name: str):
-        (value,) = self.call(path, PROPERTIES, "Get", "ss", (iface, name))
-        return value[1]
-
     def set_property(self, path: str, iface: str, name: str, signature: str, value) -> None:
         self.call(path, PROPERTIES, "Set", "ssv", (iface, name, (signature, value)))
 

@@ -256,7 +256,7 @@ def test_shaped_transport_on_the_wall_clock():
     assert got_b[0][0] >= up.log[0].t_deliver and got_a[0][0] >= down.log[0].t_deliver
 
 
-def test_profile_names_and_unknown_profile():
+def test_builtin_profiles_and_unknown_profile():
     for name in ("none", "thesis-sim", "serial-115k2", "serial-raw-115k2", "f2m-linksys", "f2m-f2m",
                  "rfcomm-stalls"):
         assert name in PROFILES

@@ -7,19 +7,10 @@ u is the true angular rate sampled at the IMU tick (6.5536 ms).  Note the model'
 """
 from __future__ import annotations
 
-import cmath
-import math
-
 EQ62_B0 = 0.3236
 EQ62_A1 = -0.9805
 EQ62_A2 = 0.2898
 EQ62_DELAY_SAMPLES = 2
-
-
-def gyro_eq62_frequency_response(freq_hz: float, period_s: float, delay_samples: int = EQ62_DELAY_SAMPLES) -> complex:
-    """H(e^{jwT}) z^-delay of eq. 6.2 at ``freq_hz`` for the IMU sample period ``period_s``."""
-    z = cmath.exp(1j * 2.0 * math.pi * freq_hz * period_s)
-    return EQ62_B0 * z * z / (z * z + EQ62_A1 * z + EQ62_A2) * z ** (-delay_samples)
 
 
 def gyro_eq62_dc_gain() -> float:
