@@ -183,6 +183,20 @@ def cricket_heading_variance(r_fix: float, la: tuple[float, float], lb: tuple[fl
     return 2.0 * r_fix / base2
 
 
+# -- the chains' IMU-point state from the reference point's, and back -----------------------------------------
+def imu_point_initial_state(initial: dict | None, mount) -> tuple[float, float, float, float, float, float]:
+    """The IMU point's (theta, vx, vy, x, y, omega) in the room frame from the centre of mass's initial state
+    (a mission's ``[initial]``: x, y, theta, body vx, vy, omega; missing keys 0): the inverse of
+    :func:`output_at_reference_point` (lever arm ``mount``, body m; v_imu = v_cm + omega x (B mount))."""
+    ini = initial or {}
+    th0 = float(ini.get("theta", 0.0))
+    mx, my = rotate_body_to_room(th0, *mount)
+    vxi, vyi = rotate_body_to_room(th0, float(ini.get("vx", 0.0)), float(ini.get("vy", 0.0)))
+    om0 = float(ini.get("omega", 0.0))
+    return (th0, vxi - om0 * my, vyi + om0 * mx, float(ini.get("x", 0.0)) + mx, float(ini.get("y", 0.0)) + my,
+            om0)
+
+
 # -- the chains' IMU-point state as the estimate of the reference point --------------------------------------
 def output_at_reference_point(t, theta, vxi, vyi, x, y, omega, mount, gyro_bias, accel_bias, cov, valid):
     """NavEstimate of the centre of mass from the IMU point's state (lever arm ``mount``, body m)."""

@@ -27,6 +27,7 @@ import numpy as np
 
 from .config import Geometry
 from .equations import (cone_angle_ratio, cricket_heading, gyro_model_inverse_noise_gain, heading_step,
+                        imu_point_initial_state,
                         magnetometer_aid, mechanization_step, output_at_reference_point, rotate_body_to_room,
                         slant_range, wrap_angle)
 from .estimate import NavEstimate
@@ -83,17 +84,9 @@ class RangeEkfChain:
     def __init__(self, cfg: dict, geom: Geometry, initial: dict | None) -> None:
         self.cfg = cfg
         self.geom = geom
-        ini = initial or {}
-        th0 = float(ini.get("theta", 0.0))
-        mx, my = rotate_body_to_room(th0, *geom.imu_mount)
-        vxi, vyi = rotate_body_to_room(th0, float(ini.get("vx", 0.0)), float(ini.get("vy", 0.0)))
-        om0 = float(ini.get("omega", 0.0))
         self.t = None
-        self.th = th0
-        self.vx = vxi - om0 * my
-        self.vy = vyi + om0 * mx
-        self.x = float(ini.get("x", 0.0)) + mx
-        self.y = float(ini.get("y", 0.0)) + my
+        # the IMU point's state from the centre-of-mass initial conditions
+        self.th, self.vx, self.vy, self.x, self.y, om0 = imu_point_initial_state(initial, geom.imu_mount)
         self.bg = 0.0
         self.bax = 0.0
         self.bay = 0.0

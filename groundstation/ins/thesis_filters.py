@@ -21,6 +21,7 @@ import numpy as np
 
 from .config import Geometry
 from .equations import (cricket_heading, cricket_heading_variance, heading_process_noise, heading_step,
+                        imu_point_initial_state,
                         magnetometer_aid, mechanization_step, rotate_body_to_room,
                         velocity_process_noise, velocity_transition, wrap_angle)
 from .equations import output_at_reference_point
@@ -65,21 +66,11 @@ class ThesisChain:
     def __init__(self, cfg: dict, geom: Geometry, initial: dict | None) -> None:
         self.cfg = cfg
         self.geom = geom
-        ini = initial or {}
-        th0 = float(ini.get("theta", 0.0))
-        vxb, vyb = float(ini.get("vx", 0.0)), float(ini.get("vy", 0.0))
-        om0 = float(ini.get("omega", 0.0))
-        # initial IMU-point state from the centre-of-mass initial conditions
-        mx, my = rotate_body_to_room(th0, *geom.imu_mount)
-        vxi, vyi = rotate_body_to_room(th0, vxb, vyb)
         self.aligned = initial is not None
-        # INS (eq. 3.39-3.42) state
+        # INS (eq. 3.39-3.42) state: the IMU point's, from the centre-of-mass initial conditions
         self.t = None
+        th0, self.vx, self.vy, self.x, self.y, om0 = imu_point_initial_state(initial, geom.imu_mount)
         self.th = th0
-        self.vx = vxi - om0 * my
-        self.vy = vyi + om0 * mx
-        self.x = float(ini.get("x", 0.0)) + mx
-        self.y = float(ini.get("y", 0.0)) + my
         # gyro (compensated, not bias-corrected) at t_k-1; before the first sample the mission's initial
         # rate, so the estimate starts from [initial] in all six states (it started at Omega = 0: issue 15)
         self.w_prev = om0
