@@ -2,9 +2,10 @@
 
 One IMU sample's path through the ground station, all on the clock's loop (docs/design.md draws it):
 
-1. ``_on_message`` gets HIGHRES_IMU from the endpoint and hands it to the INS through the codec
-   (``mavlink_codec.feed_ins``) at the sample's own time; Cricket reports go to the INS stamped with their
-   measurement time.
+1. The endpoint hands HIGHRES_IMU straight to the codec's :class:`~groundstation.mavlink_codec.InsFeed`
+   (subscribed by message type when the mission starts), which gives it to the INS at the sample's own time;
+   Cricket reports go to the INS stamped with their measurement time.  Every frame received goes to the tlog
+   first (``telemetry.tlog.frames_to``); ``_on_message`` keeps the vehicle's status messages.
 2. Every controller period (20 ms, the servo/ESC frame) ``_step`` takes the INS estimate, optionally
    predicts it forward to the moment the command will act (delay compensation), runs the mission phase's
    law, allocates the force to a servo pulse and an RPM, sends HOVER_ACTUATOR_CMD and publishes what it did
@@ -23,9 +24,9 @@ from typing import Callable
 from links.endpoint import MavEndpoint
 
 from .control.state import State
-from .mavlink_codec import INS_MESSAGES, feed_ins
+from .mavlink_codec import InsFeed
 from .telemetry.gs_records import GroundStationLog
-from .telemetry.tlog import LINK_MAIN, LINK_TRUTH
+from .telemetry.tlog import LINK_MAIN, LINK_TRUTH, frames_to
 
 CONTROL_PERIOD_S = 0.020
 
@@ -170,11 +171,11 @@ class Autopilot:
         self.vehicle_link = None  # last HOVER_LINK_STATUS: the vehicle's view of the uplink
         self.sys_status = None    # last SYS_STATUS: sensor health, device error counts
         self.last_heartbeat = None
-        self.imu_count = 0
-        self.cricket_count = 0
+        self.ins_feed = InsFeed(estimator)   # subscribed at start(): the INS starts with the mission
         self._seq = 0
         self._t0 = None
         self._timer = None
+        self._ins_fed = False
         self.supervisor = None          # groundstation.supervision.Supervisor: safe outputs on a stale estimate
         self.steps = 0
         self.late_steps = 0             # steps that ran more than half a period after their slot
@@ -183,9 +184,22 @@ class Autopilot:
         self.subscribe(self._record_step)
         if self.log is not None:
             self.subscribe(self.log.on_step)
-        endpoint.on_message(self._on_message)
+        if on_raw is not None:   # every frame received into the tlog, before anyone acts on it
+            endpoint.on_message(frames_to(on_raw, LINK_MAIN))
+        endpoint.on_message(self._on_message, types=("HOVER_ACTUATOR_STATUS", "HOVER_LINK_STATUS", "SYS_STATUS",
+                                                     "HEARTBEAT", "HOVER_SIM_TRUTH"))
         if truth_endpoint is not None:
             truth_endpoint.on_message(self._on_truth)
+
+    @property
+    def imu_count(self) -> int:
+        """HIGHRES_IMU messages handed to the INS."""
+        return self.ins_feed.imu
+
+    @property
+    def cricket_count(self) -> int:
+        """HOVER_CRICKET_FIX messages handed to the INS (valid or not)."""
+        return self.ins_feed.cricket_fixes
 
     @property
     def room_origin(self):
@@ -218,6 +232,9 @@ class Autopilot:
         if self.row_sink is not None:
             self.row_sink.start(self._t0)
         self._timer = self.clock.call_every(CONTROL_PERIOD_S, self._step, start=self._t0 + CONTROL_PERIOD_S)
+        if not self._ins_fed:   # the INS starts with the mission (aligned to its [initial] state), not the link
+            self.ins_feed.subscribe(self.ep)
+            self._ins_fed = True
         if self.log is not None and self.mission_name:
             self.log.mission_start(self.mission_name)
 
@@ -239,18 +256,9 @@ class Autopilot:
             self.on_raw(self.clock.now(), bytes(buf), LINK_MAIN)
 
     def _on_message(self, msg, t_rx: float) -> None:
-        if self.on_raw is not None:
-            self.on_raw(t_rx, bytes(msg.get_msgbuf()), LINK_MAIN)
+        """The vehicle's status messages (the INS messages go to :attr:`ins_feed`, the frames to the tlog)."""
         mtype = msg.get_type()
-        if mtype in INS_MESSAGES:
-            if self._t0 is None:
-                return  # the INS starts with the mission (aligned to its [initial] state), not with the link
-            feed_ins(self.estimator, msg, mtype)
-            if mtype == "HIGHRES_IMU":
-                self.imu_count += 1
-            elif mtype == "HOVER_CRICKET_FIX":
-                self.cricket_count += 1
-        elif mtype == "HOVER_ACTUATOR_STATUS":
+        if mtype == "HOVER_ACTUATOR_STATUS":
             self.status = msg
         elif mtype == "HOVER_LINK_STATUS":
             self.vehicle_link = msg

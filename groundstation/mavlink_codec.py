@@ -9,7 +9,9 @@ In (vehicle → INS), :func:`feed_ins`:
 * HOVER_CRICKET_FIX (valid ones) → ``on_cricket_fix(unit, t_meas, x, y, z)``;
 * HOVER_CRICKET_RANGES → ``on_cricket_ranges(unit, t_meas, beacon_ids, ranges_m)``.
 
-The INS (``groundstation/ins``), the autopilot and the INS bench all take their samples through it.
+The INS (``groundstation/ins``), the autopilot and the INS bench all take their samples through it; the
+autopilot subscribes an :class:`InsFeed` to the endpoint by message type, so a sample goes endpoint → feed →
+INS.
 
 Out (ground station → tlog and ``--forward`` clients):
 
@@ -31,26 +33,71 @@ from .geometry import rotate_body_to_room
 from .telemetry.room_origin import RoomOrigin, room_to_geodetic, room_to_north_east
 
 FLOAT32_MAX = 3.4028234663852886e38
-INS_MESSAGES = frozenset({"HIGHRES_IMU", "HOVER_CRICKET_FIX", "HOVER_CRICKET_RANGES"})
 STATUSTEXT_CHUNK = 50     # STATUSTEXT.text bytes
 
 
 # -- in: the vehicle's sensor messages → INS samples ----------------------------------------------------
+def feed_highres_imu(ins, msg) -> None:
+    """HIGHRES_IMU → ``ins.on_imu`` at the sample's time (``time_usec``); the field only when ``fields_updated``
+    has the magnetometer bits."""
+    ins.on_imu(msg.time_usec * 1e-6, (msg.xacc, msg.yacc, msg.zacc), (msg.xgyro, msg.ygyro, msg.zgyro),
+               (msg.xmag, msg.ymag, msg.zmag) if (msg.fields_updated & HIGHRES_IMU_MAG) else None)
+
+
+def feed_cricket_fix(ins, msg) -> None:
+    """A valid HOVER_CRICKET_FIX → ``ins.on_cricket_fix`` at its measurement time."""
+    if msg.valid:
+        ins.on_cricket_fix(msg.unit_id, msg.time_usec * 1e-6, msg.x, msg.y, msg.z)
+
+
+def feed_cricket_ranges(ins, msg) -> None:
+    """HOVER_CRICKET_RANGES → ``ins.on_cricket_ranges`` (the ``count`` valid entries) at its measurement time."""
+    n = msg.count
+    ins.on_cricket_ranges(msg.unit_id, msg.time_usec * 1e-6, tuple(msg.beacon_id[:n]), tuple(msg.range_m[:n]))
+
+
+_FEEDS = {"HIGHRES_IMU": feed_highres_imu, "HOVER_CRICKET_FIX": feed_cricket_fix,
+          "HOVER_CRICKET_RANGES": feed_cricket_ranges}
+INS_MESSAGES = frozenset(_FEEDS)
+
+
 def feed_ins(ins, msg, mtype: str) -> bool:
     """Hand ``msg`` (of type ``mtype``) to ``ins`` (anything with ``on_imu``, ``on_cricket_fix`` and
     ``on_cricket_ranges``: an estimator, the INS bench's recorder).  True if it was an INS message."""
-    if mtype == "HIGHRES_IMU":
-        ins.on_imu(msg.time_usec * 1e-6, (msg.xacc, msg.yacc, msg.zacc), (msg.xgyro, msg.ygyro, msg.zgyro),
-                   (msg.xmag, msg.ymag, msg.zmag) if (msg.fields_updated & HIGHRES_IMU_MAG) else None)
-    elif mtype == "HOVER_CRICKET_FIX":
-        if msg.valid:
-            ins.on_cricket_fix(msg.unit_id, msg.time_usec * 1e-6, msg.x, msg.y, msg.z)
-    elif mtype == "HOVER_CRICKET_RANGES":
-        n = msg.count
-        ins.on_cricket_ranges(msg.unit_id, msg.time_usec * 1e-6, tuple(msg.beacon_id[:n]), tuple(msg.range_m[:n]))
-    else:
+    feed = _FEEDS.get(mtype)
+    if feed is None:
         return False
+    feed(ins, msg)
     return True
+
+
+class InsFeed:
+    """The endpoint's listeners for the INS messages (:meth:`subscribe`): each message type goes straight from
+    the endpoint to its feed and on into ``ins``, nothing else in between.  Counts what it handed over:
+    ``imu`` (HIGHRES_IMU), ``cricket_fixes`` (HOVER_CRICKET_FIX, valid or not), ``cricket_ranges``."""
+
+    def __init__(self, ins) -> None:
+        self.ins = ins
+        self.imu = 0
+        self.cricket_fixes = 0
+        self.cricket_ranges = 0
+
+    def subscribe(self, ep) -> None:
+        ep.on_message(self.on_highres_imu, types=("HIGHRES_IMU",))
+        ep.on_message(self.on_cricket_fix, types=("HOVER_CRICKET_FIX",))
+        ep.on_message(self.on_cricket_ranges, types=("HOVER_CRICKET_RANGES",))
+
+    def on_highres_imu(self, msg, t_rx: float) -> None:
+        feed_highres_imu(self.ins, msg)
+        self.imu += 1
+
+    def on_cricket_fix(self, msg, t_rx: float) -> None:
+        feed_cricket_fix(self.ins, msg)
+        self.cricket_fixes += 1
+
+    def on_cricket_ranges(self, msg, t_rx: float) -> None:
+        feed_cricket_ranges(self.ins, msg)
+        self.cricket_ranges += 1
 
 
 # -- out: the ground station's results → messages -------------------------------------------------------

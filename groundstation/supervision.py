@@ -87,22 +87,29 @@ class Supervisor:
         self.vehicle_failsafe = EventStats()
         self.events: list[tuple[float, str]] = []
         self.abandoned: str | None = None
-        self.t_imu: float | None = None
+        self._t_started: float | None = None
         self.t_fix: float | None = None
         self.t_back: float | None = None
         self.t_heartbeat: float | None = None
         self.reopens = 0
         self._timer = None
-        ep.on_message(self._on_message)
+        # the IMU stream is read from the link's health (the last HIGHRES_IMU's arrival), not listened to:
+        # a sample's path through the ground station stays endpoint -> codec -> INS
+        ep.on_message(self._on_message, types=("HOVER_CRICKET_FIX", "HEARTBEAT", "HOVER_ACTUATOR_STATUS",
+                                               "HOVER_CONTROL_SESSION"))
 
     # -- inputs ---------------------------------------------------------------------------------------
+    @property
+    def t_imu(self) -> float | None:
+        """When the vehicle's last IMU sample arrived (clock s); before any, the time supervision started."""
+        t = self.ep.health.last_rx_of(self.control.target, "HIGHRES_IMU")
+        return self._t_started if t is None else t
+
     def _on_message(self, msg, t_rx: float) -> None:
         t = msg.get_type()
         if msg.get_srcSystem() != self.control.target:
             return
-        if t == "HIGHRES_IMU":
-            self.t_imu = t_rx
-        elif t == "HOVER_CRICKET_FIX":
+        if t == "HOVER_CRICKET_FIX":
             if msg.valid:
                 self.t_fix = t_rx
         elif t == "HEARTBEAT":
@@ -141,7 +148,7 @@ class Supervisor:
     # -- the periodic check -----------------------------------------------------------------------------
     def start(self) -> None:
         now = self.clock.now()
-        self.t_imu = self.t_imu or now
+        self._t_started = now
         self.t_heartbeat = self.t_heartbeat or now
         self._timer = self.clock.call_every(0.020, self.check, start=now)
 

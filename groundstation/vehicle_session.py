@@ -79,7 +79,6 @@ class VehicleSession:
         self.acks: dict[int, object] = {}
         self.vehicle_session = None      # last HOVER_CONTROL_SESSION
         self.heartbeat = None            # last HEARTBEAT of the vehicle
-        self.imu_seen = False
         self.heartbeats_sent = 0
         self.uids: set[int] = set()      # AUTOPILOT_VERSION uids seen from the target system id
         self.statustext: list[tuple[float, str]] = []    # the vehicle's texts from the first moment
@@ -89,7 +88,8 @@ class VehicleSession:
         self.timing: dict[str, float] = {}   # s from open(): heartbeat, granted, armed
         self._hb_timer: Timer | None = None
         self._reopen_timer: Timer | None = None
-        ep.on_message(self._on_message)
+        ep.on_message(self._on_message, types=("COMMAND_ACK", "HOVER_CONTROL_SESSION", "HEARTBEAT",
+                                               "AUTOPILOT_VERSION", "STATUSTEXT"))
 
     # -- wiring -----------------------------------------------------------------------------------------
     def start_heartbeat(self) -> None:
@@ -128,8 +128,6 @@ class VehicleSession:
             self.vehicle_session = msg
         elif t == "HEARTBEAT":
             self.heartbeat = msg
-        elif t == "HIGHRES_IMU":
-            self.imu_seen = True
         elif t == "AUTOPILOT_VERSION":
             self.uids.add(int(msg.uid))
         elif t == "STATUSTEXT":
@@ -138,6 +136,11 @@ class VehicleSession:
                 self.statustext.append((t_rx, text))
 
     # -- state ------------------------------------------------------------------------------------------
+    @property
+    def imu_seen(self) -> bool:
+        """An IMU sample has come from the vehicle (the link's health knows; nothing listens to the stream)."""
+        return self.ep.health.last_rx_of(self.target, "HIGHRES_IMU") is not None
+
     @property
     def holds_control(self) -> bool:
         v = self.vehicle_session

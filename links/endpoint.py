@@ -4,6 +4,7 @@ The endpoint is the only thing the ground station and the vehicle agent talk to:
 
     ep = MavEndpoint(transport, clock, src_system=1, src_component=1)
     ep.on_message(lambda msg, t_rx: ...)      # every decoded message, on the clock loop
+    ep.on_message(on_imu, types=("HIGHRES_IMU",))   # or only those of some types
     ep.start()
     ep.send(ep.mav.heartbeat_encode(...))     # build messages with the generated *_encode methods
 
@@ -34,7 +35,7 @@ as exact as one that returns.  (A callback reading ``ep.health`` sees the counte
 """
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, Iterable
 
 from .clock import Clock
 from .health import LinkHealth
@@ -85,17 +86,26 @@ class MavEndpoint:
         self._mav_callbacks = self.mav._MAVLink__callbacks  # what parse_char calls for each message
         self._bad_data_cls = mod.MAVLink_bad_data
         self._mav_error = mod.MAVError
-        self._callbacks: list[OnMessage] = []
+        self._callbacks: list[tuple[OnMessage, frozenset | None]] = []   # (listener, its types or None: all)
+        self._routes: dict[str, tuple] = {}   # message type -> its listeners (built on first use)
         self._started = False
 
     # -- wiring --------------------------------------------------------------------------------------
-    def on_message(self, callback: OnMessage) -> None:
-        self._callbacks.append(callback)
+    def on_message(self, callback: OnMessage, types: Iterable[str] | None = None) -> None:
+        """Call ``callback(msg, t_rx)`` for every decoded message, or with ``types`` (message names, e.g.
+        ``("HIGHRES_IMU",)``) for those only.  Listeners of one message run in the order they subscribed."""
+        self._callbacks.append((callback, None if types is None else frozenset(types)))
+        self._routes.clear()
 
     def remove_message_callback(self, callback: OnMessage) -> None:
         """Stop calling ``callback`` (a listener that was only needed for a while)."""
-        if callback in self._callbacks:
-            self._callbacks.remove(callback)
+        self._callbacks = [(cb, t) for cb, t in self._callbacks if cb != callback]
+        self._routes.clear()
+
+    def _route(self, mtype: str) -> tuple:
+        """The listeners of messages of type ``mtype``, in subscription order (cached until the next change)."""
+        cbs = self._routes[mtype] = tuple(cb for cb, types in self._callbacks if types is None or mtype in types)
+        return cbs
 
     def start(self) -> "MavEndpoint":
         if not self._started:
@@ -165,7 +175,8 @@ class MavEndpoint:
             self._bad_data(msg)
             return
         try:
-            for cb in self._callbacks:
+            cbs = self._routes.get(msg._type)
+            for cb in self._route(msg._type) if cbs is None else cbs:
                 cb(msg, t_rx)
         finally:  # health after the callbacks: they see the message first, the counters stay exact
             self.health.on_frame_in(n, msg, t_rx)
@@ -198,7 +209,8 @@ class MavEndpoint:
                 self._bad_data(msg)
                 continue
             try:
-                for cb in self._callbacks:
+                cbs = self._routes.get(msg._type)
+                for cb in self._route(msg._type) if cbs is None else cbs:
                     cb(msg, t_rx)
             finally:
                 health.on_message(msg, t_rx)

@@ -1,5 +1,6 @@
 """Per-link health: bytes/s and messages/s each way, loss from MAVLink sequence gaps, CRC failures,
-garbage bytes skipped, frames refused for their signature, age of the last message.
+garbage bytes skipped, frames refused for their signature, age of the last message (and of the last one of
+each type from each system: :meth:`LinkHealth.last_rx_of`).
 
 Loss counts the sequence numbers missing between two frames of one (system, component) stream; a gap of
 128 or more is taken as the sender restarting, not as loss.  Frames that arrive but fail their CRC are
@@ -111,6 +112,7 @@ class LinkHealth:
     unknown: int = 0
     last_rx: float | None = None
     _last_seq: dict = field(default_factory=dict)
+    _last_of: dict = field(default_factory=dict)   # (system id, message type) -> time of its last arrival
     _rate_in: SmoothedRates = field(default_factory=SmoothedRates)
     _rate_out: SmoothedRates = field(default_factory=SmoothedRates)
 
@@ -130,7 +132,7 @@ class LinkHealth:
         self.msgs_in += 1
         self.last_rx = t
         self._rate_in.add(t, 0, 1)
-        self._sequence_of(msg)
+        self._sequence_of(msg, t)
 
     def on_frame_in(self, n: int, msg, t: float) -> None:
         """A chunk of ``n`` bytes that was exactly one decoded message: :meth:`on_bytes_in` + :meth:`on_message`."""
@@ -138,14 +140,20 @@ class LinkHealth:
         self.msgs_in += 1
         self.last_rx = t
         self._rate_in.add(t, n, 1)
-        self._sequence_of(msg)
+        self._sequence_of(msg, t)
 
-    def _sequence_of(self, msg) -> None:
+    def last_rx_of(self, system: int, mtype: str) -> float | None:
+        """When the last message of type ``mtype`` (e.g. "HIGHRES_IMU") from system ``system`` arrived (clock
+        time, s), or None: what a watchdog of one stream reads instead of listening to every message."""
+        return self._last_of.get((system, mtype))
+
+    def _sequence_of(self, msg, t: float) -> None:
         if msg._type.startswith("UNKNOWN_"):   # an id the dialect lacks: its header only in its bytes
             self.unknown += 1
             self._sequence_of_frame(bytes(msg.get_msgbuf()))
             return
         h = msg._header
+        self._last_of[(h.srcSystem, msg._type)] = t
         self._sequence((h.srcSystem, h.srcComponent), h.seq)
 
     def _sequence_of_frame(self, frame: bytes) -> None:

@@ -46,7 +46,7 @@ class ProbeSender:
         self._ts_key_to_seq: dict[int, int] = {}
         self._listeners: list[Callable[[Exchange], None]] = []
         self._active = True
-        endpoint.on_message(self._on_message)
+        endpoint.on_message(self._on_message, types=("HOVER_CLOCK_TIME", "TIMESYNC"))
 
     # -- API -----------------------------------------------------------------------------------------
     def on_exchange(self, callback: Callable[[Exchange], None]) -> None:

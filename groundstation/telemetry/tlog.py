@@ -80,6 +80,14 @@ class TlogWriter:
         self.close()
 
 
+def frames_to(on_raw, link: int = LINK_MAIN):
+    """An endpoint listener (``ep.on_message(frames_to(on_raw))``) that hands each received message's frame,
+    as it arrived, to ``on_raw(t_rx, frame, link)`` (a :class:`TlogWriter`'s ``write``, or a run's own)."""
+    def listener(msg, t_rx: float) -> None:
+        on_raw(t_rx, bytes(msg.get_msgbuf()), link)
+    return listener
+
+
 def mission_statustext(mavlink_obj, mission_name: str):
     """The STATUSTEXT the ground station logs at mission start, so ``hover-gs replay`` finds the mission and
     the mission's time origin.  ``mavlink_obj`` is an endpoint's ``.mav``."""

@@ -93,7 +93,8 @@ def test_vehicle_restart_reconnects_without_restarting_the_ground_station(wall_c
         veh.close()  # the far end goes away (its session closes, the listening port with it)
         assert run_until(clock, lambda: gs.transport.list_vehicles() == [], timeout=5)
         veh = open_endpoint(f"zenoh:{ep}", clock, role="vehicle", src_system=1)
-        gs._callbacks.clear()
+        for cb, _types in list(gs._callbacks):   # the first exchange's listeners
+            gs.remove_message_callback(cb)
         exchange(clock, gs, veh, n=5)
         assert gs.transport.list_vehicles() == [1]
     finally:
@@ -127,8 +128,10 @@ def test_clients_reconnect_after_the_router_restarts(wall_clock: WallClock):
         router.close()
         assert run_until(clock, lambda: gs.transport.list_vehicles() == [], timeout=5)
         router = ZenohRouter(ep)
-        gs._callbacks.clear()
-        veh._callbacks.clear()
+        for cb, _types in list(gs._callbacks):   # the first exchange's listeners
+            gs.remove_message_callback(cb)
+        for cb, _types in list(veh._callbacks):   # the first exchange's listeners
+            veh.remove_message_callback(cb)
         exchange(clock, gs, veh, n=3)
         assert run_until(clock, lambda: gs.transport.list_vehicles() == [1], timeout=5)
     finally:
