@@ -8,8 +8,11 @@ The endpoint is the only thing the ground station and the vehicle agent talk to:
     ep.start()
     ep.send(ep.mav.heartbeat_encode(...))     # build messages with the generated *_encode methods
 
-All encoding and decoding is pymavlink's (``links.mavlink_dialect``); nothing is packed by hand.
-Garbage bytes and bad CRCs are skipped and counted (``ep.health``), never raised.
+Encoding and decoding follow pymavlink's generated dialect (``links.mavlink_dialect``): :class:`FrameCodec`
+packs and decodes unsigned MAVLink 2 frames from the generated classes' own tables (struct, CRC extra, field
+order), bit for bit as pymavlink does but without its generic per-frame work; signed frames, MAVLink 1 and
+anything unusual go through pymavlink's own ``decode``/``pack``.  Garbage bytes and bad CRCs are skipped and
+counted (``ep.health``), never raised.
 
 MAVLink 2 signing (``signing_key=`` 32 bytes, see :mod:`links.signing`): outgoing frames are signed; with
 ``require_signing=True`` unsigned or wrongly signed frames are refused before any callback sees them and
@@ -19,8 +22,9 @@ Receiving has two paths that give the same messages, counters and signing verdic
 
 * the **datagram fast path**: zenoh puts, UDP datagrams and in-memory writes deliver exactly one frame per
   chunk.  When the parser holds no partial frame and a chunk's magic byte and length byte (plus the signed
-  flag) say it is exactly one MAVLink 2 (or 1) frame, the chunk goes straight to pymavlink's
-  ``MAVLink.decode()`` (which checks the CRC and the signature), skipping the byte-stream state machine;
+  flag) say it is exactly one MAVLink 2 (or 1) frame, the chunk goes straight to the frame decoder
+  (:meth:`FrameCodec.decode`, i.e. ``MAVLink.decode()``: it checks the CRC and the signature), skipping the
+  byte-stream state machine;
 * the **stream parser** (``MAVLink.parse_char``) for everything else: serial bytes cut anywhere, several frames
   in one chunk, garbage, truncated frames.
 
@@ -35,6 +39,8 @@ as exact as one that returns.  (A callback reading ``ep.health`` sees the counte
 """
 from __future__ import annotations
 
+import operator
+import struct
 from typing import Callable, Iterable
 
 from .clock import Clock
@@ -51,6 +57,145 @@ _SIGNATURE_LEN = 13  # link id, 6-byte timestamp, 6-byte signature
 _COMPACT_AFTER = 4096  # parsed bytes the stream parser's buffer may hold before they are dropped
 
 OnMessage = Callable[[object, float], None]
+
+
+# -- the cached codec: pymavlink's generated tables, without its generic per-frame work ----------------------
+class _Layout:
+    """One message class's wire layout, read once from the generated class: its struct, CRC extra, the
+    decode plan (``orders``/``lengths``, as ``MAVLink.decode`` walks them) and the pack plan (the fields in
+    wire order, arrays element by element, as the generated ``pack`` passes them)."""
+
+    __slots__ = ("cls", "msg_id", "unpacker", "size", "crc_extra", "plain", "identity", "order", "arrays",
+                 "strings", "pack_fields", "getter")
+
+    def __init__(self, cls) -> None:
+        self.cls = cls
+        self.msg_id = cls.id
+        self.unpacker = cls.unpacker
+        self.size = cls.unpacker.size
+        self.crc_extra = bytes((cls.crc_extra,))
+        order, lengths = list(cls.orders), list(cls.lengths)
+        self.plain = sum(lengths) == len(lengths)          # no arrays (a char[] is one struct item)
+        self.order = tuple(order)
+        self.identity = order == list(range(len(order)))
+        self.arrays = tuple((lengths[o], sum(lengths[:o])) for o in order)   # (L, tip) per field, decode order
+        self.strings = "char" in cls.fieldtypes
+        fields = []
+        if not self.strings:   # the generated pack passes char[] fields through private raw attributes
+            for name, n in zip(cls.ordered_fieldnames, cls.array_lengths):   # both in wire order
+                fields.extend([(name, None)] if not n else [(name, k) for k in range(n)])
+        self.pack_fields = tuple(fields) if fields else None
+        # no arrays: the fields in wire order in one C call
+        self.getter = (operator.attrgetter(*[f for f, _ in fields]) if fields and all(k is None for _, k in fields)
+                       else None)
+        if len(fields) == 1:   # attrgetter of one name gives the value, not a 1-tuple
+            one = self.getter
+            self.getter = None if one is None else (lambda m, one=one: (one(m),))
+
+
+class FrameCodec:
+    """pymavlink's decode and pack of unsigned MAVLink 2 frames, bit for bit, at a fraction of the cost.
+
+    ``MAVLink.decode`` and ``MAVLink_message._pack`` are generic: per frame they build struct formats,
+    CRC objects, slices and a header object through several calls (about 14 and 10 µs a message here).
+    This codec reads each message class's layout once (:class:`_Layout`), checks the X.25 CRC with the
+    generated module's own ``mcrf4xx`` (fastcrc), and makes the same message object (the generated class's
+    constructor, then ``_header``, ``_msgbuf``, ``_payload``, ``_crc``, ``_signed`` as ``decode`` sets
+    them).  Anything else is pymavlink's own path: signed frames and any MAVLink object with a signing key
+    (so every signature is verified, and every outgoing frame signed, by pymavlink and links.signing),
+    MAVLink 1, ids the dialect lacks, a bad CRC (pymavlink raises its own MAVError), messages with char[]
+    fields when packing, ``MAV_IGNORE_CRC``.  ``tests/links/test_frame_codec.py`` checks it against
+    pymavlink with random field values for every message of the dialect."""
+
+    def __init__(self, mod) -> None:
+        self.mod = mod
+        self._crc = getattr(mod, "mcrf4xx", None)
+        self.enabled = (self._crc is not None and not getattr(mod, "MAVLINK_IGNORE_CRC", 0)
+                        and float(getattr(mod, "WIRE_PROTOCOL_VERSION", "1.0")) == 2.0)
+        self._header = mod.MAVLink_header
+        self._map = mod.mavlink_map
+        self._layouts: dict = {}
+        self._head = struct.Struct("<BBBBBBBHB")
+
+    def layout(self, msg_id: int) -> "_Layout | None":
+        lay = self._layouts.get(msg_id)
+        if lay is None and msg_id in self._map:
+            lay = self._layouts[msg_id] = _Layout(self._map[msg_id])
+        return lay
+
+    def decode(self, mav, frame: bytearray):
+        """``mav.decode(frame)`` for one whole frame: the same message (or the same exception)."""
+        n = len(frame)
+        if (not self.enabled or n < 12 or frame[0] != 0xFD or frame[2] or frame[1] != n - 12
+                or mav.signing.secret_key is not None):
+            return mav.decode(frame)
+        msg_id = frame[7] | frame[8] << 8 | frame[9] << 16
+        lay = self._layouts.get(msg_id) or self.layout(msg_id)
+        crc = frame[n - 2] | frame[n - 1] << 8
+        if lay is None or self._crc(bytes(frame[1:n - 2]) + lay.crc_extra, 0xFFFF) != crc:
+            return mav.decode(frame)   # an unknown id or a bad CRC: pymavlink's own answer
+        mbuf = frame[10:n - 2]
+        if len(mbuf) < lay.size:   # MAVLink 2 trims the payload's trailing zeros
+            mbuf.extend(bytes(lay.size - len(mbuf)))
+        t = lay.unpacker.unpack_from(mbuf)   # (a longer payload: its first ``size`` bytes, as decode takes)
+        if lay.plain:
+            tlist = list(t) if lay.identity else [t[o] for o in lay.order]
+        else:
+            tlist = []
+            for L, tip in lay.arrays:
+                field = t[tip]
+                tlist.append(field if L == 1 or isinstance(field, bytes) else list(t[tip:tip + L]))
+        if lay.strings:
+            tlist = [e.rstrip(b"\x00") if isinstance(e, bytes) else e for e in tlist]
+        try:
+            m = lay.cls(*tlist)
+        except Exception:
+            return mav.decode(frame)   # pymavlink's MAVError for it
+        m._signed = False
+        m._msgbuf = frame
+        m._payload = frame[6:n - 2]     # sic: MAVLink.decode's slice (from 6, also for MAVLink 2)
+        m._crc = crc
+        m._header = self._header(msg_id, 0, frame[3], frame[1], frame[4], frame[5], frame[6])
+        return m
+
+    def pack(self, mav, msg) -> bytes:
+        """``msg.pack(mav)``: the same frame, and the same ``_header``, ``_payload``, ``_msgbuf``, ``_crc`` left
+        on ``msg``."""
+        cls = type(msg)
+        msg_id = cls.id   # the class's: an instance's ``id`` may be a field (HIGHRES_IMU's sensor id)
+        lay = (self._layouts.get(msg_id) or self.layout(msg_id)) if self.enabled else None
+        if lay is None or lay.pack_fields is None or mav.signing.sign_outgoing or cls is not lay.cls:
+            return msg.pack(mav)
+        if lay.getter is not None:
+            payload = lay.unpacker.pack(*lay.getter(msg))
+        else:
+            g = msg.__dict__
+            payload = lay.unpacker.pack(*[g[name] if k is None else g[name][k] for name, k in lay.pack_fields])
+        payload = payload.rstrip(b"\x00") or payload[:1]   # MAVLink 2 trims trailing zeros, keeps one byte
+        plen = len(payload)
+        msg._payload = payload
+        msg._header = self._header(msg_id, 0, 0, plen, mav.seq, mav.srcSystem, mav.srcComponent)
+        buf = bytearray(self._head.pack(253, plen, 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
+                                        msg_id & 0xFFFF, msg_id >> 16))
+        buf += payload
+        crc = self._crc(bytes(buf[1:]) + lay.crc_extra, 0xFFFF)
+        msg._crc = crc
+        buf.append(crc & 0xFF)
+        buf.append(crc >> 8)
+        msg._msgbuf = buf
+        return bytes(buf)
+
+
+_codecs: dict = {}
+
+
+def frame_codec(mod=None) -> FrameCodec:
+    """The :class:`FrameCodec` of the generated module ``mod`` (default: the project's dialect), made once."""
+    mod = mod or dialect()
+    codec = _codecs.get(id(mod))
+    if codec is None or codec.mod is not mod:
+        codec = _codecs[id(mod)] = FrameCodec(mod)
+    return codec
 
 
 class MavEndpoint:
@@ -82,7 +227,7 @@ class MavEndpoint:
         self.health = LinkHealth(clock)
         self.fast_path = bool(fast_path)
         self.fast_frames = 0  # frames that took the datagram fast path (the rest went through parse_char)
-        self._decode = self.mav.decode
+        self._codec = frame_codec(mod)
         self._mav_callbacks = self.mav._MAVLink__callbacks  # what parse_char calls for each message
         self._bad_data_cls = mod.MAVLink_bad_data
         self._mav_error = mod.MAVError
@@ -120,7 +265,7 @@ class MavEndpoint:
     def send(self, msg) -> bytes:
         """Pack ``msg`` (a generated MAVLink_*_message) with this endpoint's ids and sequence and write it."""
         mav = self.mav
-        buf = msg.pack(mav)
+        buf = self._codec.pack(mav, msg)
         try:
             self.transport.write(buf)  # first: the bookkeeping below runs while the frame is in flight
         finally:
@@ -160,7 +305,7 @@ class MavEndpoint:
             mav.total_receive_errors += 1
         else:
             try:
-                msg = self._decode(frame)
+                msg = self._codec.decode(mav, frame)
             except self._mav_error as reason:
                 msg = self._bad_data_cls(frame, reason.message)
                 mav.total_receive_errors += 1

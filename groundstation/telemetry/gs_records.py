@@ -5,12 +5,13 @@ used (ATTITUDE, LOCAL_POSITION_NED, GLOBAL_POSITION_INT with a room origin) and 
 (HOVER_CONTROL: law, phase, forces asked for and allocated) — in that order, since ``hover-gs replay`` pairs each
 step with the estimate logged before it.  Besides: the mission's start marker and the ground station's events
 as STATUSTEXT.  None of it goes up the link: the records have their own packer (system 255, component 190, own
-sequence numbers) and are written with the ``on_raw(t, frame, link)`` the tlog writer gives.
+sequence numbers; the endpoint's :class:`~links.endpoint.FrameCodec`) and are written with the ``on_raw(t, frame, link)`` the tlog writer gives.
 """
 from __future__ import annotations
 
 from typing import Callable
 
+from links.endpoint import frame_codec
 from links.mavlink_constants import GCS_COMPID, GCS_SYSID
 
 from ..mavlink_codec import estimate_messages, hover_control_message, statustext_messages
@@ -26,12 +27,13 @@ class GroundStationLog:
         self.on_raw = on_raw
         self.room_origin = room_origin
         self._mav = mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
+        self._pack = frame_codec(mavlink).pack   # the endpoint's cached packer: pymavlink's frames, cheaper
         self._text_id = 0
 
     def log(self, msg) -> None:
         """One ground-station message into the tlog at the clock's time (packed here, never sent)."""
         mav = self._mav
-        buf = msg.pack(mav)
+        buf = self._pack(mav, msg)
         mav.seq = (mav.seq + 1) % 256
         self.on_raw(self.clock.now(), bytes(buf), LINK_MAIN)
 
