@@ -4,8 +4,10 @@ both <= 0.2 ms p99).
 One lockstep mission (real fidelity, default ``default``) is flown as ``hover-gs sim`` flies it (the tlog's
 records and the trace included), with two timers on the ground station's side:
 
-* per HIGHRES_IMU: the ground-station endpoint's receipt of the frame (pymavlink decode, the tlog write, the
-  codec's decode, the INS step: everything the GS does for that frame, ``MavEndpoint._on_bytes``);
+* per HIGHRES_IMU: the ground-station endpoint's receipt of the frame (the frame decode, the tlog write, the
+  codec's hand-over, the INS step: everything the GS does for that frame, ``MavEndpoint._on_bytes``), also
+  split into the samples that ran a delayed-fusion replay (the first sample after a late Cricket fix: the INS
+  re-runs the ~14 samples since the fix's time) and those that did not;
 * per control step: ``Autopilot._step`` (estimate, prediction when on, law, allocation, HOVER_ACTUATOR_CMD
   packed and written, the step published to the trace and the tlog's records), and the same less the
   listeners (``Autopilot._publish``: the trace row and the tlog's four records, off the control path).
@@ -39,6 +41,7 @@ from groundstation import autopilot as autopilot_mod  # noqa: E402  (after the p
 from groundstation.control.allocation import Allocator  # noqa: E402
 from groundstation.control.laws import zero_velocity_2_16  # noqa: E402
 from groundstation.control.state import VehicleParams  # noqa: E402
+from groundstation.ins import fusion as fusion_mod  # noqa: E402
 from groundstation.ins.kalman_filter_class import kalman_filter_class  # noqa: E402
 from groundstation.mission import find_mission, load_mission  # noqa: E402
 from groundstation.runs.lockstep import run_lockstep  # noqa: E402
@@ -105,21 +108,31 @@ class Yardstick:
         self.cycle.append(self._last_sample + dt)
 
 
-def fly(mission, tlog_path, yard: Yardstick) -> tuple[list, list, list]:
+def fly(mission, tlog_path, yard: Yardstick) -> tuple[list, list, list, list]:
     """One lockstep run with the timers (and the yardstick beside each timed call); returns the IMU costs, the
-    step costs and the step costs less the listeners (the trace and the tlog's records), all s."""
-    imu_cost, step_cost, publish_cost = [], [], []
+    step costs, the step costs less the listeners (the trace and the tlog's records), all s, and per IMU cost
+    whether that sample ran a delayed-fusion replay (a Cricket fix that arrived late: the INS re-runs the
+    samples since the fix's time, ``fusion.DelayedFusionEstimator._replay``)."""
+    imu_cost, step_cost, publish_cost, replayed = [], [], [], []
     pc = time.perf_counter
     on_bytes = endpoint_mod.MavEndpoint._on_bytes
     step = autopilot_mod.Autopilot._step
     publish = getattr(autopilot_mod.Autopilot, "_publish", None)   # None: a tree before telemetry subscribed
+    replay = fusion_mod.DelayedFusionEstimator._replay
+    replays = [0]
+
+    def counted_replay(self):
+        replays[0] += 1
+        return replay(self)
 
     def timed_on_bytes(self, data):
         if self.name != "gs" or len(data) < 10 or _msg_id(data) != HIGHRES_IMU_ID:
             return on_bytes(self, data)
+        r0 = replays[0]
         t0 = pc()
         on_bytes(self, data)
         imu_cost.append(pc() - t0)
+        replayed.append(replays[0] != r0)
         yard.on_frame(data)
 
     def timed_step(self):
@@ -134,6 +147,7 @@ def fly(mission, tlog_path, yard: Yardstick) -> tuple[list, list, list]:
         publish_cost.append(pc() - t0)
 
     endpoint_mod.MavEndpoint._on_bytes = timed_on_bytes
+    fusion_mod.DelayedFusionEstimator._replay = counted_replay
     autopilot_mod.Autopilot._step = timed_step
     if publish is not None:
         autopilot_mod.Autopilot._publish = timed_publish
@@ -144,12 +158,13 @@ def fly(mission, tlog_path, yard: Yardstick) -> tuple[list, list, list]:
     finally:
         tlog.close()
         endpoint_mod.MavEndpoint._on_bytes = on_bytes
+        fusion_mod.DelayedFusionEstimator._replay = replay
         autopilot_mod.Autopilot._step = step
         if publish is not None:
             autopilot_mod.Autopilot._publish = publish
     # every step published once (a supervisor's safe-hold step publishes nothing: it has no law step)
     control = [s - p for s, p in zip(step_cost, publish_cost)] if len(publish_cost) == len(step_cost) else []
-    return imu_cost, step_cost, control
+    return imu_cost, step_cost, control, replayed
 
 
 def pct(v: list, q: float) -> float:
@@ -166,9 +181,11 @@ def main() -> None:
     gc.collect()
     yard = Yardstick(mission)
     with tempfile.TemporaryDirectory(prefix="bench-gs-cost-") as tmp:
-        imu, steps, control = fly(mission, Path(tmp) / "telemetry.tlog", yard)
+        imu, steps, control, replayed = fly(mission, Path(tmp) / "telemetry.tlog", yard)
     y_sample, y_step, y_cycle = yard.sample, yard.step, yard.cycle
     rows = [("GS per HIGHRES_IMU (decode -> INS)", imu),
+            ("  of which samples without a replay", [c for c, r in zip(imu, replayed) if not r]),
+            ("  of which samples with a delayed-fusion replay", [c for c, r in zip(imu, replayed) if r]),
             ("GS per control step (estimate -> command + trace, tlog)", steps),
             ("GS per control step less its listeners (trace, tlog)", control),
             ("yardstick per sample (parse + 2 predicts)", y_sample),
@@ -187,6 +204,7 @@ def main() -> None:
     cyc = out[rows[-1][0]]
     for name, v in rows[:-3]:
         r = out[name]
+        name = name.strip()
         print(f"{name}: p50 {r['p50_us'] / cyc['p50_us']:.2f}x, p99 {r['p99_us'] / cyc['p99_us']:.2f}x the yardstick cycle")
 
 

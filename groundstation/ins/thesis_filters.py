@@ -48,8 +48,8 @@ _H2 = np.array([[0.0, 0.0, 1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0, 0.0, 0.0]])
 def heading_filter_predict(x: np.ndarray, P: np.ndarray, dt: float, q_th: float, q_bg: float):
     """Heading filter time update of section 5.4.5: x <- Phi1 x, P <- Phi1 P Phi1' + diag(q_th, q_bg),
     Phi1 = [[1, dt], [0, 1]] (G1 = I), in closed form (new arrays: a snapshot may hold the old ones)."""
-    x0, x1 = float(x[0]), float(x[1])
-    a, b, c, d = float(P[0, 0]), float(P[0, 1]), float(P[1, 0]), float(P[1, 1])
+    x0, x1 = x.tolist()
+    (a, b), (c, d) = P.tolist()
     b2 = b + dt * d
     return (np.array([x0 + dt * x1, x1]),
             np.array([[a + dt * c + dt * b2 + q_th, b2], [c + dt * d, d + q_bg]]))
