@@ -3,7 +3,7 @@ picture and its file count come from here).
 
 The 400th IMU sample of a lockstep flight of ``MISSION`` (default ``default``) is followed with
 ``sys.setprofile`` through the emulated world's IMU tick, the agent's HIGHRES_IMU, the ground station's receipt
-of that frame (decode, every listener of the endpoint, the tlog, the INS step) and the estimate of a later
+of that frame (decode, the listeners of its type, the tlog, the INS step) and the estimate of a later
 control step (up to the NavEstimate the law's state is made from).  Printed: each part's files with the
 functions called there, and the count of the project's files over all parts.  The tlog's ``on_raw`` is this
 script's (``hover-gs sim``'s is in ``groundstation/runs/driver.py``: one file more).
