@@ -16,8 +16,10 @@ INS.
 Out (ground station → tlog and ``--forward`` clients):
 
 * the estimate as ATTITUDE, LOCAL_POSITION_NED and, with a room origin, GLOBAL_POSITION_INT
-  (:func:`estimate_messages`; frames and the geodetic conversion in ``telemetry/room_origin.py``);
-* a control step's law output and allocation as HOVER_CONTROL (:func:`hover_control_message`);
+  (:func:`estimate_messages`, or their field values :func:`estimate_fields`; frames and the geodetic
+  conversion in ``telemetry/room_origin.py``);
+* a control step's law output and allocation as HOVER_CONTROL (:func:`hover_control_message`,
+  :func:`hover_control_fields`);
 * a ground-station event as STATUSTEXT, chunked over 50 bytes (:func:`statustext_messages`).
 
 The encoders take a pymavlink ``MAVLink`` object (the caller's packer: its system and component ids and
@@ -115,34 +117,45 @@ def float32_field(v: float) -> float:
     return v if not (v > FLOAT32_MAX or v < -FLOAT32_MAX) else math.copysign(FLOAT32_MAX, v)
 
 
-def estimate_messages(mav, t_boot_ms: int, x: float, y: float, theta: float, vx: float, vy: float, omega: float,
-                      origin: RoomOrigin | None = None) -> list:
-    """The estimate (room position m, heading θ rad, body velocity m/s, yaw rate rad/s) as ATTITUDE,
-    LOCAL_POSITION_NED and, with a room ``origin``, GLOBAL_POSITION_INT, encoded with ``mav`` (a pymavlink
-    MAVLink object; the caller packs and sends them).  ``t_boot_ms`` is the ground station's clock in ms."""
+def estimate_fields(t_boot_ms: int, x: float, y: float, theta: float, vx: float, vy: float, omega: float,
+                    origin: RoomOrigin | None = None) -> list[tuple[str, tuple]]:
+    """The estimate (room position m, heading θ rad, body velocity m/s, yaw rate rad/s) as the field values of
+    ATTITUDE, LOCAL_POSITION_NED and, with a room ``origin``, GLOBAL_POSITION_INT: ``(message name, values in
+    the generated constructor's order)``.  ``t_boot_ms`` is the ground station's clock in ms."""
     t_ms = int(t_boot_ms) & 0xFFFFFFFF
     vrx, vry = rotate_body_to_room(theta, vx, vy)   # body velocity in room axes (eq. 3.6)
-    out = [
-        mav.attitude_encode(t_ms, 0.0, 0.0, theta, 0.0, 0.0, omega),
-        mav.local_position_ned_encode(t_ms, x, y, 0.0, vrx, vry, 0.0),
-    ]
+    out = [("ATTITUDE", (t_ms, 0.0, 0.0, theta, 0.0, 0.0, omega)),
+           ("LOCAL_POSITION_NED", (t_ms, x, y, 0.0, vrx, vry, 0.0))]
     if origin is not None:
         psi0 = math.radians(origin.x_heading_deg)
         lat, lon = room_to_geodetic(x, y, origin)
         vn, ve = room_to_north_east(vrx, vry, psi0)
         hdg_cdeg = int(round(math.degrees(theta + psi0) * 100.0)) % 36000
-        out.append(mav.global_position_int_encode(
-            t_ms, _int32(lat * 1e7), _int32(lon * 1e7), _int32(origin.alt_m * 1000.0), 0,
-            _int16(vn * 100.0), _int16(ve * 100.0), 0, hdg_cdeg))
+        out.append(("GLOBAL_POSITION_INT", (t_ms, _int32(lat * 1e7), _int32(lon * 1e7), _int32(origin.alt_m * 1000.0),
+                                            0, _int16(vn * 100.0), _int16(ve * 100.0), 0, hdg_cdeg)))
     return out
+
+
+def estimate_messages(mav, t_boot_ms: int, x: float, y: float, theta: float, vx: float, vy: float, omega: float,
+                      origin: RoomOrigin | None = None) -> list:
+    """:func:`estimate_fields` as messages encoded with ``mav`` (a pymavlink MAVLink object; the caller packs
+    and sends them)."""
+    return [getattr(mav, name.lower() + "_encode")(*values)
+            for name, values in estimate_fields(t_boot_ms, x, y, theta, vx, vy, omega, origin)]
+
+
+def hover_control_fields(t_us: int, law_id: int, phase: int, fx: float, fy: float, fx_applied: float,
+                         fy_applied: float) -> tuple[str, tuple]:
+    """HOVER_CONTROL's field values: the law (HOVER_LAW id) and mission phase of a step, the forces it asked for
+    and those the allocation could give (N, body axes), clamped to float32."""
+    return "HOVER_CONTROL", (t_us, int(law_id), phase & 0xFF, float32_field(fx), float32_field(fy),
+                             float32_field(fx_applied), float32_field(fy_applied))
 
 
 def hover_control_message(mav, t_us: int, law_id: int, phase: int, fx: float, fy: float, fx_applied: float,
                           fy_applied: float):
-    """HOVER_CONTROL: the law (HOVER_LAW id) and mission phase of a step, the forces it asked for and those the
-    allocation could give (N, body axes), clamped to float32."""
-    return mav.hover_control_encode(t_us, int(law_id), phase & 0xFF, float32_field(fx), float32_field(fy),
-                                    float32_field(fx_applied), float32_field(fy_applied))
+    """HOVER_CONTROL (:func:`hover_control_fields`) encoded with ``mav``."""
+    return mav.hover_control_encode(*hover_control_fields(t_us, law_id, phase, fx, fy, fx_applied, fy_applied)[1])
 
 
 def statustext_messages(mav, text: str, severity: int, text_id: int) -> list:

@@ -66,7 +66,7 @@ class _Layout:
     wire order, arrays element by element, as the generated ``pack`` passes them)."""
 
     __slots__ = ("cls", "msg_id", "unpacker", "size", "crc_extra", "plain", "identity", "order", "arrays",
-                 "strings", "pack_fields", "getter")
+                 "strings", "pack_fields", "getter", "wire_of_args")
 
     def __init__(self, cls) -> None:
         self.cls = cls
@@ -88,6 +88,8 @@ class _Layout:
         # no arrays: the fields in wire order in one C call
         self.getter = (operator.attrgetter(*[f for f, _ in fields]) if fields and all(k is None for _, k in fields)
                        else None)
+        # the constructor's argument (fieldnames order) at each wire position, for pack_values
+        self.wire_of_args = tuple(cls.fieldnames.index(f) for f, _ in fields) if self.getter else ()
         if len(fields) == 1:   # attrgetter of one name gives the value, not a 1-tuple
             one = self.getter
             self.getter = None if one is None else (lambda m, one=one: (one(m),))
@@ -172,18 +174,34 @@ class FrameCodec:
             g = msg.__dict__
             payload = lay.unpacker.pack(*[g[name] if k is None else g[name][k] for name, k in lay.pack_fields])
         payload = payload.rstrip(b"\x00") or payload[:1]   # MAVLink 2 trims trailing zeros, keeps one byte
-        plen = len(payload)
+        buf, crc = self._frame(mav, lay, payload)
         msg._payload = payload
-        msg._header = self._header(msg_id, 0, 0, plen, mav.seq, mav.srcSystem, mav.srcComponent)
-        buf = bytearray(self._head.pack(253, plen, 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
+        msg._header = self._header(msg_id, 0, 0, len(payload), mav.seq, mav.srcSystem, mav.srcComponent)
+        msg._crc = crc
+        msg._msgbuf = buf
+        return bytes(buf)
+
+    def pack_values(self, mav, cls, values: tuple) -> bytes:
+        """``cls(*values).pack(mav)``'s frame without making the message (``values`` in the constructor's order,
+        all of them): for records that are only ever bytes, e.g. the tlog's own."""
+        lay = (self._layouts.get(cls.id) or self.layout(cls.id)) if self.enabled else None
+        if (lay is None or lay.getter is None or mav.signing.sign_outgoing or cls is not lay.cls
+                or len(values) != len(lay.wire_of_args)):
+            return self.pack(mav, cls(*values))
+        payload = lay.unpacker.pack(*[values[i] for i in lay.wire_of_args])
+        buf, _crc = self._frame(mav, lay, payload.rstrip(b"\x00") or payload[:1])
+        return bytes(buf)
+
+    def _frame(self, mav, lay: _Layout, payload: bytes) -> tuple[bytearray, int]:
+        """Header, payload and CRC of a MAVLink 2 frame with ``mav``'s ids and sequence number."""
+        msg_id = lay.msg_id
+        buf = bytearray(self._head.pack(253, len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
                                         msg_id & 0xFFFF, msg_id >> 16))
         buf += payload
         crc = self._crc(bytes(buf[1:]) + lay.crc_extra, 0xFFFF)
-        msg._crc = crc
         buf.append(crc & 0xFF)
         buf.append(crc >> 8)
-        msg._msgbuf = buf
-        return bytes(buf)
+        return buf, crc
 
 
 _codecs: dict = {}

@@ -14,7 +14,7 @@ from typing import Callable
 from links.endpoint import frame_codec
 from links.mavlink_constants import GCS_COMPID, GCS_SYSID
 
-from ..mavlink_codec import estimate_messages, hover_control_message, statustext_messages
+from ..mavlink_codec import estimate_fields, hover_control_fields, statustext_messages
 from .tlog import LINK_MAIN, mission_statustext
 
 
@@ -27,7 +27,11 @@ class GroundStationLog:
         self.on_raw = on_raw
         self.room_origin = room_origin
         self._mav = mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
-        self._pack = frame_codec(mavlink).pack   # the endpoint's cached packer: pymavlink's frames, cheaper
+        codec = frame_codec(mavlink)   # the endpoint's cached packer: pymavlink's frames, cheaper
+        self._pack = codec.pack
+        self._pack_values = codec.pack_values
+        self._classes = {name: mavlink.mavlink_map[getattr(mavlink, "MAVLINK_MSG_ID_" + name)]
+                         for name in ("ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "HOVER_CONTROL")}
         self._text_id = 0
 
     def log(self, msg) -> None:
@@ -37,17 +41,23 @@ class GroundStationLog:
         mav.seq = (mav.seq + 1) % 256
         self.on_raw(self.clock.now(), bytes(buf), LINK_MAIN)
 
+    def log_values(self, name: str, values: tuple) -> None:
+        """:meth:`log` of the message ``name`` with these field values (packed without making the message)."""
+        mav = self._mav
+        buf = self._pack_values(mav, self._classes[name], values)
+        mav.seq = (mav.seq + 1) % 256
+        self.on_raw(self.clock.now(), buf, LINK_MAIN)
+
     def on_step(self, step) -> None:
         """A control step (:class:`groundstation.autopilot.ControlStep`): its estimate, then HOVER_CONTROL."""
-        mav = self._mav
         now = step.t_clock
         est = step.est
         out = step.out
-        for m in estimate_messages(mav, int(now * 1e3), est.x, est.y, est.theta, est.vx, est.vy, est.omega,
-                                   self.room_origin):
-            self.log(m)
-        self.log(hover_control_message(mav, int(now * 1e6), getattr(out, "law_id", 0), step.phase, out.fx, out.fy,
-                                       step.cmd.fx_applied, step.cmd.fy_applied))
+        for name, values in estimate_fields(int(now * 1e3), est.x, est.y, est.theta, est.vx, est.vy, est.omega,
+                                            self.room_origin):
+            self.log_values(name, values)
+        self.log_values(*hover_control_fields(int(now * 1e6), getattr(out, "law_id", 0), step.phase, out.fx, out.fy,
+                                              step.cmd.fx_applied, step.cmd.fy_applied))
 
     def mission_start(self, mission_name: str) -> None:
         """"hover-gs mission NAME": the mission's time origin in the tlog (``hover-gs replay``)."""

@@ -178,3 +178,18 @@ def test_the_codec_is_made_once_per_dialect_and_steps_aside_for_mavlink1():
     _same(CODEC.decode(_mav(0, 255, 190), bytearray(v1)), _mav(0, 255, 190).decode(bytearray(v1)))
     assert math.isnan(CODEC.decode(_mav(0, 9, 9), bytearray(
         CODEC.pack(_mav(0, 1, 1), MOD.MAVLink_attitude_message(1, float("nan"), 0, 0, 0, 0, 0)))).roll)
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(messages(), ids)
+def test_pack_values_gives_the_frame_of_the_message_it_does_not_make(m, i):
+    """pack_values(mav, cls, values) == cls(*values).pack(mav), for every message (those it cannot pack from
+    the values alone, e.g. char[] fields, it packs through the message)."""
+    cls, values = m
+    try:
+        ref = cls(*values).pack(_mav(*i))
+    except Exception as exc:
+        with pytest.raises(type(exc)):
+            CODEC.pack_values(_mav(*i), cls, tuple(values))
+        return
+    assert CODEC.pack_values(_mav(*i), cls, tuple(values)) == ref
