@@ -99,7 +99,9 @@ class FrameCodec:
     """pymavlink's decode and pack of unsigned MAVLink 2 frames, bit for bit, at a fraction of the cost.
 
     ``MAVLink.decode`` and ``MAVLink_message._pack`` are generic: per frame they build struct formats,
-    CRC objects, slices and a header object through several calls (about 14 and 10 µs a message here).
+    CRC objects, slices and a header object through several calls (a HIGHRES_IMU here: decode 12.6 µs
+    against this codec's 5.4, pack 7.7 against 6.1; ``pack_values`` without the message 5.4 against
+    pymavlink's encode and pack 9.7).
     This codec reads each message class's layout once (:class:`_Layout`), checks the X.25 CRC with the
     generated module's own ``mcrf4xx`` (fastcrc), and makes the same message object (the generated class's
     constructor, then ``_header``, ``_msgbuf``, ``_payload``, ``_crc``, ``_signed`` as ``decode`` sets
