@@ -6,8 +6,9 @@ records and the trace included), with two timers on the ground station's side:
 
 * per HIGHRES_IMU: the ground-station endpoint's receipt of the frame (the frame decode, the tlog write, the
   codec's hand-over, the INS step: everything the GS does for that frame, ``MavEndpoint._on_bytes``), also
-  split into the samples that ran a delayed-fusion replay (the first sample after a late Cricket fix: the INS
-  re-runs the ~14 samples since the fix's time) and those that did not;
+  split into the samples that ran a delayed-fusion replay (a late Cricket fix makes the INS re-run the ~14
+  samples since the fix's time; it now runs at the fix's own message, so no sample should) and those that
+  did not; and per Cricket message (HOVER_CRICKET_FIX, HOVER_CRICKET_RANGES), the replays included;
 * per control step: ``Autopilot._step`` (estimate, prediction when on, law, allocation, HOVER_ACTUATOR_CMD
   packed and written, the step published to the trace and the tlog's records), and the same less the
   listeners (``Autopilot._publish``: the trace row and the tlog's four records, off the control path).
@@ -51,6 +52,8 @@ from links.mavlink_dialect import dialect  # noqa: E402
 
 GOAL_MS = 0.2
 HIGHRES_IMU_ID = 105
+_MOD = dialect()
+CRICKET_IDS = frozenset({_MOD.MAVLINK_MSG_ID_HOVER_CRICKET_FIX, _MOD.MAVLINK_MSG_ID_HOVER_CRICKET_RANGES})
 
 
 def _msg_id(frame: bytes) -> int:
@@ -108,12 +111,14 @@ class Yardstick:
         self.cycle.append(self._last_sample + dt)
 
 
-def fly(mission, tlog_path, yard: Yardstick) -> tuple[list, list, list, list]:
+def fly(mission, tlog_path, yard: Yardstick) -> tuple[list, list, list, list, list, list]:
     """One lockstep run with the timers (and the yardstick beside each timed call); returns the IMU costs, the
     step costs, the step costs less the listeners (the trace and the tlog's records), all s, and per IMU cost
     whether that sample ran a delayed-fusion replay (a Cricket fix that arrived late: the INS re-runs the
-    samples since the fix's time, ``fusion.DelayedFusionEstimator._replay``)."""
+    samples since the fix's time, ``fusion.DelayedFusionEstimator._replay``); and the same two for the Cricket
+    messages (HOVER_CRICKET_FIX, HOVER_CRICKET_RANGES), where the replays run now."""
     imu_cost, step_cost, publish_cost, replayed = [], [], [], []
+    cricket_cost, cricket_replayed = [], []
     pc = time.perf_counter
     on_bytes = endpoint_mod.MavEndpoint._on_bytes
     step = autopilot_mod.Autopilot._step
@@ -127,7 +132,14 @@ def fly(mission, tlog_path, yard: Yardstick) -> tuple[list, list, list, list]:
 
     def timed_on_bytes(self, data):
         if self.name != "gs" or len(data) < 10 or _msg_id(data) != HIGHRES_IMU_ID:
-            return on_bytes(self, data)
+            if self.name != "gs" or len(data) < 10 or _msg_id(data) not in CRICKET_IDS:
+                return on_bytes(self, data)
+            r0 = replays[0]
+            t0 = pc()
+            on_bytes(self, data)
+            cricket_cost.append(pc() - t0)
+            cricket_replayed.append(replays[0] != r0)
+            return
         r0 = replays[0]
         t0 = pc()
         on_bytes(self, data)
@@ -164,7 +176,7 @@ def fly(mission, tlog_path, yard: Yardstick) -> tuple[list, list, list, list]:
             autopilot_mod.Autopilot._publish = publish
     # every step published once (a supervisor's safe-hold step publishes nothing: it has no law step)
     control = [s - p for s, p in zip(step_cost, publish_cost)] if len(publish_cost) == len(step_cost) else []
-    return imu_cost, step_cost, control, replayed
+    return imu_cost, step_cost, control, replayed, cricket_cost, cricket_replayed
 
 
 def pct(v: list, q: float) -> float:
@@ -181,11 +193,13 @@ def main() -> None:
     gc.collect()
     yard = Yardstick(mission)
     with tempfile.TemporaryDirectory(prefix="bench-gs-cost-") as tmp:
-        imu, steps, control, replayed = fly(mission, Path(tmp) / "telemetry.tlog", yard)
+        imu, steps, control, replayed, cricket, cricket_replayed = fly(mission, Path(tmp) / "telemetry.tlog", yard)
     y_sample, y_step, y_cycle = yard.sample, yard.step, yard.cycle
     rows = [("GS per HIGHRES_IMU (decode -> INS)", imu),
             ("  of which samples without a replay", [c for c, r in zip(imu, replayed) if not r]),
             ("  of which samples with a delayed-fusion replay", [c for c, r in zip(imu, replayed) if r]),
+            ("GS per Cricket message (decode -> INS, replays included)", cricket),
+            ("  of which messages that ran a delayed-fusion replay", [c for c, r in zip(cricket, cricket_replayed) if r]),
             ("GS per control step (estimate -> command + trace, tlog)", steps),
             ("GS per control step less its listeners (trace, tlog)", control),
             ("yardstick per sample (parse + 2 predicts)", y_sample),

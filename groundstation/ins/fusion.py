@@ -6,8 +6,9 @@ The IMU stream drives everything: each sample, stamped on the vehicle clock, ste
 snapshot of the chain taken right after each step.  A measurement stamped ``t_meas`` belongs to the
 first sample with ``t_k >= t_meas``; if that sample has already been processed, the chain is
 restored to its snapshot there, the measurement (and every later one already in the window) is fused
-at its own sample, and the stored samples are replayed up to the present.  Several measurements that
-arrive between two IMU samples share one replay (it runs lazily, before the next sample or query).
+at its own sample, and the stored samples are replayed up to the present.  The replay runs as soon as the
+message with the late measurement is in (``on_cricket_fix``, ``on_cricket_ranges``), so it fills the gap
+before the next IMU sample instead of holding that sample up; the measurements of one message share it.
 
 Whether a measurement arrives at once or 260 ms late, it is fused at the same sample with the same
 chain state, so the estimate afterwards is the same (``tests/ins/test_delayed_fusion.py``).
@@ -175,6 +176,11 @@ class DelayedFusionEstimator:
 
     def on_cricket_fix(self, unit_id: int, t_meas: float, x: float, y: float, z: float = 0.0) -> None:
         """A Cricket unit's position fix (room frame, m) measured at ``t_meas``; unit 255 = reference aid."""
+        self._cricket_fix(unit_id, t_meas, x, y, z)
+        if self._dirty is not None:   # a late fix: replay now, not in front of the next sample
+            self._replay()
+
+    def _cricket_fix(self, unit_id: int, t_meas: float, x: float, y: float, z: float) -> None:
         unit = int(unit_id)
         t = float(t_meas)
         if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(t)):
@@ -217,6 +223,11 @@ class DelayedFusionEstimator:
 
     def on_cricket_ranges(self, unit_id: int, t_meas: float, beacon_ids, ranges_m) -> None:
         """Raw slant ranges (m) from one unit to the listed beacons, measured at ``t_meas``."""
+        self._cricket_ranges(unit_id, t_meas, beacon_ids, ranges_m)
+        if self._dirty is not None:   # late ranges (or a fix solved from them): replay now
+            self._replay()
+
+    def _cricket_ranges(self, unit_id: int, t_meas: float, beacon_ids, ranges_m) -> None:
         unit = int(unit_id)
         if self.geom.unit_arm(unit) is None:
             self.stats["meas_ignored"] += 1
