@@ -172,6 +172,7 @@ class Autopilot:
         self.sys_status = None    # last SYS_STATUS: sensor health, device error counts
         self.last_heartbeat = None
         self.ins_feed = InsFeed(estimator)   # subscribed at start(): the INS starts with the mission
+        self._cmd_class = endpoint.mavlink.MAVLink_hover_actuator_cmd_message
         self._seq = 0
         self._t0 = None
         self._timer = None
@@ -250,11 +251,6 @@ class Autopilot:
         return self._t0
 
     # -- downlink ------------------------------------------------------------------------------------
-    def _send(self, msg) -> None:
-        buf = self.ep.send(msg)
-        if self.on_raw is not None:
-            self.on_raw(self.clock.now(), bytes(buf), LINK_MAIN)
-
     def _on_message(self, msg, t_rx: float) -> None:
         """The vehicle's status messages (the INS messages go to :attr:`ins_feed`, the frames to the tlog)."""
         mtype = msg.get_type()
@@ -327,10 +323,9 @@ class Autopilot:
             self.log.statustext(text, severity)
 
     def _send_command(self, pulse_us: float, rpm: float, *, lift: bool) -> None:
+        """HOVER_ACTUATOR_CMD, packed from its field values (the endpoint's cached packer) and logged."""
         self._seq = (self._seq + 1) & 0xFFFF
-        self._send(
-            self.ep.mav.hover_actuator_cmd_encode(
-                int(self.clock.now() * 1e6), self.target_system, 1, self._seq, float(pulse_us), float(rpm),
-                1 if lift else 0, self.session_id,
-            )
-        )
+        buf = self.ep.send_values(self._cmd_class, (int(self.clock.now() * 1e6), self.target_system, 1, self._seq,
+                                                    float(pulse_us), float(rpm), 1 if lift else 0, self.session_id))
+        if self.on_raw is not None:
+            self.on_raw(self.clock.now(), buf, LINK_MAIN)

@@ -284,8 +284,15 @@ class MavEndpoint:
     # -- sending -------------------------------------------------------------------------------------
     def send(self, msg) -> bytes:
         """Pack ``msg`` (a generated MAVLink_*_message) with this endpoint's ids and sequence and write it."""
+        return self._write(self._codec.pack(self.mav, msg))
+
+    def send_values(self, cls, values: tuple) -> bytes:
+        """``send(cls(*values))`` without making the message (``values`` in the generated constructor's order,
+        all of them): the frame :meth:`FrameCodec.pack_values` packs, written the same way."""
+        return self._write(self._codec.pack_values(self.mav, cls, values))
+
+    def _write(self, buf: bytes) -> bytes:
         mav = self.mav
-        buf = self._codec.pack(mav, msg)
         try:
             self.transport.write(buf)  # first: the bookkeeping below runs while the frame is in flight
         finally:

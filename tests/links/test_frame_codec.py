@@ -193,3 +193,19 @@ def test_pack_values_gives_the_frame_of_the_message_it_does_not_make(m, i):
             CODEC.pack_values(_mav(*i), cls, tuple(values))
         return
     assert CODEC.pack_values(_mav(*i), cls, tuple(values)) == ref
+
+
+def test_send_values_writes_the_frame_send_would_and_counts_it():
+    clock = VirtualClock()
+    got = []
+    a, b = memory_pair()
+    ep = MavEndpoint(a, clock, src_system=255, src_component=190).start()
+    MavEndpoint(b, clock, src_system=1).start().on_message(lambda m, t: got.append(m))
+    values = (123456, 1, 1, 7, 1500.0, -2500.0, 1, 0xDEADBEEF)
+    ref = MOD.MAVLink_hover_actuator_cmd_message(*values).pack(_mav(0, 255, 190))
+    assert ep.send_values(MOD.MAVLink_hover_actuator_cmd_message, values) == ref
+    assert ep.send(MOD.MAVLink_hover_actuator_cmd_message(*values)) == \
+        MOD.MAVLink_hover_actuator_cmd_message(*values).pack(_mav(1, 255, 190))   # the next sequence number
+    clock.run_until(clock.now() + 0.01)
+    assert [(m.seq, m.thrust_rpm, m.session) for m in got] == [(7, -2500.0, 0xDEADBEEF)] * 2
+    assert ep.health.msgs_out == 2 and ep.mav.seq == 2
