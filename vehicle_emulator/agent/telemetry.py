@@ -176,7 +176,9 @@ class Telemetry:
         c.imu_sent += 1
         mag = s.mag or (0.0, 0.0, 0.0)
         fields = HIGHRES_IMU_ACCEL_GYRO | (HIGHRES_IMU_MAG if s.mag is not None else 0)
-        self.ep.send(self.ep.mav.highres_imu_encode(
+        # the frame packed from the field values (the endpoint's codec: highres_imu_encode's bytes, no message
+        # object made; ~150 a second)
+        self.ep.send_values(M.MAVLink_highres_imu_message, (
             usec(s.t_imu), s.accel[0], s.accel[1], s.accel[2], s.gyro[0], s.gyro[1], s.gyro[2],
             mag[0], mag[1], mag[2], 0.0, 0.0, 0.0, 0.0, fields, 0))
 
