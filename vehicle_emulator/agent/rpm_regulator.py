@@ -45,9 +45,14 @@ def feedforward_throttle(rpm_setpoint: float, rpm_at_full_throttle: float, rpm_n
 class RpmRegulator:
     """PI (+ feedforward) speed loop: ``step(count, t)`` once per control period returns the throttle.
 
-    Anti-windup by conditional integration: the integrator does not grow while the output is saturated
-    in the direction of the error, nor while the ESC is in its reverse->forward brake (the motor cannot
-    follow then, §4.2.1: ~150 ms).
+    The throttle keeps the set-point's direction: a forward set-point gives 0..1, a reverse one -1..0.  (An
+    integral wound up in reverse, e.g. on a sagging battery, would otherwise make a small forward set-point a
+    small *reverse* command; the ESC resets its reverse->forward brake on every reverse command (thesis
+    §6.1.1), so set-points alternating about that point kept the fan braked with no force for over a second.)
+
+    Anti-windup by conditional integration: the integrator does not grow while the output is held at a bound
+    (full throttle, or zero against the set-point's direction) in the direction of the error, nor while the
+    ESC is in its reverse->forward brake (the motor cannot follow then, §4.2.1: ~150 ms).
     """
 
     def __init__(
@@ -114,7 +119,7 @@ class RpmRegulator:
         else:
             ff = self.feedforward_for(sp)
             u = ff + self.kp * (sp - self.measured_rpm) + self._integral
-            u = max(-1.0, min(1.0, u))
+            u = min(1.0, max(0.0, u)) if sp > 0.0 else max(-1.0, min(0.0, u))
         self._note_direction(u, t)
         self.throttle = u
         return u
@@ -129,7 +134,8 @@ class RpmRegulator:
         err = sp - self.measured_rpm
         ff = self.feedforward_for(sp)
         u_unclamped = ff + self.kp * err + self._integral
-        saturated_same_way = (u_unclamped >= 1.0 and err > 0) or (u_unclamped <= -1.0 and err < 0)
+        hi, lo = (1.0, 0.0) if sp > 0.0 else (0.0, -1.0)      # the set-point's direction bounds the throttle
+        saturated_same_way = (u_unclamped >= hi and err > 0) or (u_unclamped <= lo and err < 0)
         if not saturated_same_way and not self.braking(t):
             self._integral += self.ki * err * dt
             self._integral = max(-1.0, min(1.0, self._integral))
