@@ -17,8 +17,10 @@ Each goal flies a ``before`` setting (what the issue measured: our laws as shipp
   after: ``missions/turn_fast.toml``.  Figures: the first time within 1° (s); over the 10 s from the goal's
   time (3.2 s on thesis-sim, 1.5 × 3.2 = 4.8 s on f2m), the rms and largest |error| (deg) and the mode switches
   (chatter).  Goal: ≤ 3.2 s, ≤ 0.5° rms, ≤ 1° worst, no switches; on f2m all within 1.5×.
-* ``waypoints`` — ``missions/waypoints.toml`` (the 2 m square, then home): the largest of the closest approaches
-  to the corners (m) and the time home is first within 0.1 m (s) (:func:`leg_metrics`, in order).
+* ``waypoints`` — before: ``missions/waypoints.toml`` (the 2 m square, then home); after:
+  ``missions/waypoints_fast.toml`` (the same square with our goto settings of issue 18).  Figures: the largest of
+  the closest approaches to the corners (m) and the time home is first within 0.1 m (s) (:func:`leg_metrics`,
+  in order).
   Goal: every corner within 0.1 m, home within 60 s.
 * ``stop`` — Table 6.1's state.  before: ``missions/zero_velocity.toml`` (law 2.16, Table 6.1's gains); after:
   the stop mission when there is one.  Figures: the time from which the energy (eq. 2.14) stays below 0.1 % of
@@ -53,7 +55,7 @@ STOP_DURATION_S = 20.0
 __all__ = ["SLOW_LINK_FACTOR", "STOP_GOAL", "TURN_GOAL", "WAYPOINT_GOAL"]
 
 # The missions of the "after" settings (goal -> mission name); a goal without one has no "after" row.
-AFTER = {"turn": "turn_fast", "stop": "stop_terminal"}
+AFTER = {"turn": "turn_fast", "waypoints": "waypoints_fast", "stop": "stop_terminal"}
 SETTINGS = {"turn": ("before", "before_omega3", "after"), "waypoints": ("before", "after"),
             "stop": ("before", "after")}
 

@@ -86,11 +86,15 @@ class GotoLaw(PhaseLaw):
     SETTLE_S = 0.5                 # s: a turn counts as done after this long inside its tolerance, stopped
 
     def __init__(self, vehicle, waypoints, variant: str, tolerance_m: float, tolerance_deg: float, speed: float,
-                 omega: float, k1: float, k2: float, smooth: dict, align_miss: float | None = None) -> None:
+                 omega: float, k1: float, k2: float, smooth: dict, align_miss: float | None = None,
+                 approach_k: float = 0.4, pass_m: float | None = None, stop_vx: float | None = None) -> None:
         """``smooth``: the smooth heading law's parameters (its spec's defaults), the direct variant's turn
         and hold, flown at this law's ``omega``; ``k1``, ``k2``: law 2.16's gains for the hold and the
         six-step variant's turns; ``align_miss``: see :meth:`_align_tolerance` (None: the alignment
-        always to ``tolerance_deg``)."""
+        always to ``tolerance_deg``); ``approach_k`` (1/s): the move's speed reference near the aim,
+        min(speed, approach_k × distance); ``pass_m``: see :meth:`_passed` (None: off); ``stop_vx`` (m/s): the
+        stop before a turn ends once |V_X| is below it (None: once V of eq. 2.14 is below that of
+        ``V_SETTLED``) — the turn that follows takes the rest of Ω and V_Y."""
         super().__init__(vehicle)
         self.waypoints = [list(map(float, w)) for w in waypoints]
         self.variant = variant
@@ -99,6 +103,8 @@ class GotoLaw(PhaseLaw):
         self.smooth = dict(smooth, omega=omega)
         self.k1_move, self.k_steer = self.K1_MOVE, self.K_STEER
         self.align_miss = align_miss
+        self.approach_k, self.pass_m, self.stop_vx = approach_k, pass_m, stop_vx
+        self.closest = math.inf           # the estimate's closest approach to the current waypoint (pass_m)
         self.idx = 0
         self.t_mode = 0.0
         self.sub = None
@@ -123,6 +129,16 @@ class GotoLaw(PhaseLaw):
     def _stops_here(self) -> bool:
         return True   # every waypoint is stopped at (flying through would need thrust vectoring; see docs)
 
+    def _passed(self, s: State) -> bool:
+        """``pass_m`` given, the current waypoint without a heading, and the estimate came within ``pass_m`` of
+        it since it became current: reached, even if the stop that followed slid out of ``tolerance_m`` (the
+        goal is the closest approach; going round again for a stop's slide costs a turn in place)."""
+        if self.pass_m is None or self._final_heading() is not None:
+            return False
+        w = self._wp()
+        self.closest = min(self.closest, math.hypot(w[0] - s.x, w[1] - s.y))
+        return self.closest <= self.pass_m
+
     def _go(self, mode: str, t: float) -> None:
         self._set_mode(mode)
         self.t_mode = t
@@ -136,6 +152,7 @@ class GotoLaw(PhaseLaw):
     def _next(self, t: float, s: State) -> None:
         self.reached.append((t, self.idx))
         self.idx += 1
+        self.closest = math.inf
         if self.idx >= len(self.waypoints):
             hd = self.waypoints[-1][2] if len(self.waypoints[-1]) > 2 else s.theta
             self.hold_heading = hd
@@ -193,6 +210,7 @@ class GotoLaw(PhaseLaw):
         if self._pending is not None:
             self.waypoints, self._pending = self._pending, None
             self.idx = 0
+            self.closest = math.inf
             self._start_leg(t, s)
         fx, fy = self._step(t, s)
         return self.out(fx, fy)
@@ -207,6 +225,7 @@ class GotoLaw(PhaseLaw):
     # ------------------------------------------------------------------ the hybrid algorithm
     def _step(self, t, s):
         p = self.p
+        self._passed(s)                                  # the closest approach, every step
         Px, Py, Pi = s.momenta(p)
         V = laws.lyapunov_2_14(Px, Py, Pi, p)
         v_settle = 0.5 * p.m * self.V_SETTLED ** 2
@@ -250,7 +269,7 @@ class GotoLaw(PhaseLaw):
                 if along - coast <= 0.25 * self.tol or along > self.along0 + 0.3 or abs(off) > self.OFF_MAX:
                     self._go("stop", t)           # there, overshooting, or passing beside the aim
                     continue
-                v = min(self.speed, 0.4 * along)
+                v = min(self.speed, self.approach_k * along)
                 px = self.dir * p.m * max(v, 0.05)
                 pi_h = 0.0
                 if self.variant == "direct" and math.hypot(ex, ey) > self.STEER_MIN_M:
@@ -263,7 +282,8 @@ class GotoLaw(PhaseLaw):
                 return laws.reverse_px_2_30(Px, Py, Pi - pi_h, p, px, self.k1_move, self.K2_REVERSE,
                                             self.BETA_REVERSE)
             if m == "stop":
-                if V < v_settle or t - self.t_mode > self.STOP_TIMEOUT_S:
+                settled = V < v_settle if self.stop_vx is None else abs(s.vx) < self.stop_vx
+                if settled or t - self.t_mode > self.STOP_TIMEOUT_S:
                     self._go("point", t)
                     continue
                 return laws.zero_velocity_2_16(Px, Py, Pi, p, self.k1_move, self.k2)
@@ -277,7 +297,7 @@ class GotoLaw(PhaseLaw):
                         return out.fx, out.fy
                 # step (6): tolerances met -> next waypoint, else back to (1)
                 dist = math.hypot(w[0] - s.x, w[1] - s.y)
-                if dist <= self.tol and (hd is None or abs(wrap_pi(s.theta - hd)) <= self.tol_h):
+                if self._passed(s) or dist <= self.tol and (hd is None or abs(wrap_pi(s.theta - hd)) <= self.tol_h):
                     self._next(t, s)
                 else:
                     self._go("align", t)

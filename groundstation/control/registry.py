@@ -182,6 +182,13 @@ LAWS = (
              Param("omega", "pos", 1.5, "rad/s", "turn rate"),
              Param("align_miss", "pos", None, "", "direct: align only as finely as a sideways miss of this × "
                    "`tolerance_m` needs (at least `tolerance_deg`, at most 30°)", default_doc="off"),
+             Param("approach_k", "pos", 0.4, "1/s", "the move's speed near the aim: this × the distance (at most "
+                   "`speed`)"),
+             Param("pass_m", "pos", None, "m", "a waypoint without a heading counts as reached once the estimate "
+                   "came this close", default_doc="off"),
+             Param("stop_vx", "pos", None, "m/s", "the stop before a turn ends once the speed along X is "
+                   "below this",
+                   default_doc="off: V below that of 0.02 m/s"),
              _gain("k1", 1.0, "F_X gain of law 2.16 (hold, six_step turns)"),
              _gain("k2", 2.5, "F_Y gain of law 2.16")),
             (LawId.GOTO,), _goto),

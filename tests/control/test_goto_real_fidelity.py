@@ -59,3 +59,46 @@ def test_steering_rate_is_capped(vehicle, params):
     out = law.step(0.02, State())
     assert law.mode == "move"
     assert out.fy == pytest.approx(-4.0 * params.d * GotoLaw.STEER_OMEGA_MAX, rel=1e-9)
+
+
+# -- issue 18: the goto settings of missions/waypoints_fast.toml ---------------------------------------------
+def _at(law, mode, x, vx=0.0, t=0.02):
+    if mode is not None:
+        law._go(mode, 0.0)
+    return law.step(t, State(x=x, vx=vx))
+
+
+def test_pass_m_counts_a_waypoint_the_estimate_passed(vehicle):
+    """A stop that slid 0.12 m past a waypoint (tolerance 0.1 m): without pass_m the law goes round again; with
+    it, having passed within 0.05 m while braking, the waypoint is reached; never closer than 0.08 m, it is
+    not (the stop ends at rest: V of eq. 2.14 below that of 0.02 m/s)."""
+    wps = [[1.0, 0.0], [1.0, 1.0]]
+    for pass_m, x_pass, reached in ((None, 0.95, False), (0.07, 0.95, True), (0.07, 0.92, False)):
+        q = {"waypoints": wps} if pass_m is None else {"waypoints": wps, "pass_m": pass_m}
+        law = make_law("goto", q, vehicle)
+        _at(law, "stop", x_pass, vx=0.3)              # braking past the waypoint
+        assert law.mode == "stop"
+        _at(law, None, 1.12, t=0.04)                  # at rest 0.12 m beyond it
+        assert (law.idx, law.mode) == ((1, "align") if reached else (0, "align"))
+        assert [i for _, i in law.reached] == ([0] if reached else [])
+
+
+def test_pass_m_does_not_apply_to_a_waypoint_with_a_heading(vehicle):
+    law = make_law("goto", {"waypoints": [[1.0, 0.0, 1.0], [2.0, 0.0]], "pass_m": 0.07}, vehicle)
+    law._passed(State(x=1.0))
+    assert law.closest == math.inf
+
+
+@pytest.mark.parametrize("approach_k, v", [(None, 0.4 * 0.3), (1.2, 0.36), (3.0, 0.4)])
+def test_approach_k_sets_the_speed_near_the_aim(vehicle, approach_k, v):
+    """0.3 m from the aim at rest: law 2.24's F_X = -k1 (P_X - m v)/m = K1_MOVE v with v = min(speed,
+    approach_k x distance) (speed 0.4 m/s; approach_k 0.4 1/s by default)."""
+    q = {"waypoints": [[1.0, 0.0]]}
+    if approach_k is not None:
+        q["approach_k"] = approach_k
+    law = make_law("goto", q, vehicle)
+    law._go("move", 0.0)
+    law.aim, law.dir = (1.0, 0.0), 1.0
+    out = law.step(0.02, State(x=0.7))
+    assert law.mode == "move"
+    assert out.fx == pytest.approx(GotoLaw.K1_MOVE * v, rel=1e-9)
