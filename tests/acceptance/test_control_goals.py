@@ -37,6 +37,21 @@ TURN_PINS = {(1, "thesis-sim"): (3.38, 1.36, 3.02), (2, "thesis-sim"): (3.18, 1.
 STOP_PINS = {(1, "f2m-f2m-22k"): (8.40, 0.00589, 0.00527), (2, "f2m-f2m-22k"): (6.96, 0.0103, 0.00736),
              (1, "thesis-sim"): (10.58, 0.00373, 0.00298), (4, "f2m-f2m-22k"): (9.76, 0.00671, 0.0120)}
 
+# (seed, link): the worst corner's closest approach (m) and the time home is first within 0.1 m (s) of
+# waypoints_fast, as measured by `python benchmarks/bench_control.py --seeds 1-10 --per-seed` (the goal: 0.1 m,
+# 60 s: met by 8/10 seeds on thesis-sim, 5/10 on f2m-f2m-22k; these are the met seeds with the largest corner
+# and the slowest home on each link).  The 'before' mission (waypoints.toml) is not flown beside them: it
+# reaches home within 60 s on no seed of 1-10 on either link, and a 90 s run is the suite's longest.
+WAYPOINT_PINS = {(8, "thesis-sim"): (0.0928, 55.06), (8, "f2m-f2m-22k"): (0.069, 59.62)}
+
+
+@pytest.mark.parametrize("seed, link", sorted(WAYPOINT_PINS))
+def test_waypoints_fast_worst_seeds(bench, seed, link):
+    corner, home = WAYPOINT_PINS[(seed, link)]
+    after = fly(bench, "waypoints", "after", seed, link)
+    assert after["corner_m"] <= corner + 0.001 and after["home_s"] <= home + 0.05
+    assert after["corner_m"] <= bench.WAYPOINT_GOAL["corner_m"] and after["home_s"] <= bench.WAYPOINT_GOAL["home_s"]
+
 
 @pytest.mark.parametrize("seed, link", sorted(TURN_PINS))
 def test_fast_turn_worst_seeds(bench, seed, link):
