@@ -297,7 +297,8 @@ class GotoLaw(PhaseLaw):
                         return out.fx, out.fy
                 # step (6): tolerances met -> next waypoint, else back to (1)
                 dist = math.hypot(w[0] - s.x, w[1] - s.y)
-                if self._passed(s) or dist <= self.tol and (hd is None or abs(wrap_pi(s.theta - hd)) <= self.tol_h):
+                at_rest_here = dist <= self.tol and (hd is None or abs(wrap_pi(s.theta - hd)) <= self.tol_h)
+                if self._passed(s) or at_rest_here:
                     self._next(t, s)
                 else:
                     self._go("align", t)
