@@ -5,7 +5,8 @@ shared machine where CPU seconds swing by tens of percent between runs of the sa
     python benchmarks/bench_instructions.py [--base REV] [--seconds 10 30] [--mission default]
 
 Each tree (``--base`` checked out in a temporary worktree, and this checkout as it is) flies ``hover-gs sim
-MISSION --no-plots`` at two durations under callgrind (``PYTHONHASHSEED=0``, the same interpreter).  The
+MISSION --no-plots`` at two durations under callgrind (``PYTHONHASHSEED=0``, the same interpreter), after a
+warm-up run outside it (the modules' bytecode and the dialect's cache written, as on a user's second run).  The
 difference of the two counts over the difference of the durations is the cost per simulated second at the
 margin; the shorter run less its seconds at that cost is the start-up.  The ratios base / this are printed side
 by side, with whether the two trees flew the same trace (``trace.csv`` compared byte for byte).  Needs valgrind
@@ -65,6 +66,12 @@ def main() -> None:
             for d in (short, long_):
                 missions[d] = work / f"{a.mission}_{d:g}s.toml"
                 missions[d].write_text(re.sub(r"(?m)^duration = .*$", f"duration = {float(d)!r}", text))
+            for tree in (base_tree, REPO):      # bytecode and the dialect's cache in place: start-up as a user's
+                subprocess.run([sys.executable, "-m", "compileall", "-q", "groundstation", "links",
+                                "vehicle_emulator"], cwd=tree, capture_output=True)
+                subprocess.run([sys.executable, "-m", "groundstation.cli", "sim", str(missions[short]), "--no-plots",
+                                "--quiet", "--out", str(work / "warm")], cwd=tree, capture_output=True,
+                               env={**os.environ, "PYTHONPATH": str(tree)})
             jobs = {(name, d): (tree, missions[d], work / f"out-{name}-{d:g}")
                     for name, tree in (("base", base_tree), ("this", REPO)) for d in (short, long_)}
             with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
