@@ -9,7 +9,9 @@ subprocess, start-up, forkserver and worker imports included): ``--workers 1``, 
 against one worker (the goal: >= 1.8x for 2 workers on two cores), the runs per second, and checks that the three
 sweep.csv files agree but for the timing columns (the runs are deterministic).  The machine's load average is
 printed beside: other work on a shared machine takes cores from the workers; ``--repeat N`` interleaves N rounds
-and prints each row's best wall time beside all of them.  The cluster is started once, before the first round
+and prints each row's best wall time beside all of them.  Last, the machine's own ceiling: how much more work two
+CPU-bound processes do side by side than one (:func:`parallel_ceiling`; less than 2 where two vCPUs share a
+physical core).  The cluster is started once, before the first round
 (its workers import the flight code on their first task: cold in round 1, warm after).
 """
 from __future__ import annotations
@@ -52,6 +54,25 @@ def rows(out: Path) -> list[dict]:
         return [{k: v for k, v in r.items() if not is_timing(k)} for r in csv.DictReader(fh)]
 
 
+_SPIN = "import time\nt = time.process_time(); x = 0\nfor i in range(8_000_000): x += i\nprint(time.process_time() - t)"
+
+
+def parallel_ceiling(n: int = 2) -> float:
+    """The machine's own speed-up for ``n`` CPU-bound processes side by side (a pure-Python loop, in processes
+    like the workers): n x the loop's time alone over its time when n run at once.  Two vCPUs that share a
+    physical core's units give less than 2 whatever the sweep engine does."""
+    def run(k: int) -> float:
+        procs = [subprocess.Popen([sys.executable, "-c", _SPIN], stdout=subprocess.PIPE, text=True)
+                 for _ in range(k)]
+        t0 = time.perf_counter()
+        for p in procs:
+            p.communicate()
+        return time.perf_counter() - t0
+    alone = min(run(1) for _ in range(2))
+    together = min(run(n) for _ in range(2))
+    return n * alone / together
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mission", default="zero_velocity")
@@ -90,6 +111,7 @@ def main(argv=None) -> int:
             if cluster is not None:
                 cluster.close()
         load1 = os.getloadavg()
+        ceiling = parallel_ceiling(2)
         base_rows = rows(outs["1 worker"])
         n = len(base_rows)
         same = {k: rows(out) == base_rows for k, out in outs.items()}
@@ -101,6 +123,7 @@ def main(argv=None) -> int:
         wall = min(ws)
         print(f"{k:34s} {wall:8.1f} {base / wall:8.2f}x {n / wall:7.2f}  {'yes' if same[k] else 'NO':21s} "
               f"({', '.join(f'{x:.1f}' for x in ws)})")
+    print(f"the machine's ceiling: two CPU-bound processes side by side do {ceiling:.2f}x the work of one")
     return 0 if all(same.values()) else 1
 
 
