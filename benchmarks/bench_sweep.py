@@ -54,7 +54,7 @@ def rows(out: Path) -> list[dict]:
         return [{k: v for k, v in r.items() if not is_timing(k)} for r in csv.DictReader(fh)]
 
 
-_SPIN = "import time\nt = time.process_time(); x = 0\nfor i in range(8_000_000): x += i\nprint(time.process_time() - t)"
+_SPIN = "x = 0\nfor i in range(8_000_000): x += i"
 
 
 def parallel_ceiling(n: int = 2) -> float:
@@ -62,11 +62,10 @@ def parallel_ceiling(n: int = 2) -> float:
     like the workers): n x the loop's time alone over its time when n run at once.  Two vCPUs that share a
     physical core's units give less than 2 whatever the sweep engine does."""
     def run(k: int) -> float:
-        procs = [subprocess.Popen([sys.executable, "-c", _SPIN], stdout=subprocess.PIPE, text=True)
-                 for _ in range(k)]
         t0 = time.perf_counter()
+        procs = [subprocess.Popen([sys.executable, "-c", _SPIN]) for _ in range(k)]
         for p in procs:
-            p.communicate()
+            p.wait()
         return time.perf_counter() - t0
     alone = min(run(1) for _ in range(2))
     together = min(run(n) for _ in range(2))

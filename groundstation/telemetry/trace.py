@@ -168,9 +168,7 @@ class TraceWriter:
         if self.columns is None:
             self._header(list(row))
         if not self._known.issuperset(row):
-            extra = [k for k in row if k not in self._known]
-            if extra:
-                raise ValueError(f"trace row has columns not in the header: {extra}")
+            raise ValueError(f"trace row has columns not in the header: {[k for k in row if k not in self._known]}")
         get = row.get
         self._writerow([_fmt(get(c)) for c in self.columns])
         self.rows += 1

@@ -17,10 +17,12 @@ import sys
 import tomllib
 from pathlib import Path
 
+from vehicle_emulator.agent.params import BY_NAME
+
 REPO = Path(__file__).resolve().parents[2]
 VEHICLE_FILE = REPO / "missions" / "vehicles" / "hoverdemon.toml"
 CONTROL_PERIOD_S = 0.020  # the 50 Hz controller rate (docs/design.md, issue 7)
-FS_TIMEOUT_S = 0.300      # the agent's FS_TIMEOUT default (docs/raspberry-pi.md's parameter table)
+FS_TIMEOUT_S = BY_NAME["FS_TIMEOUT"].default   # the agent's command timeout (its parameter table), s
 STATE = ["x", "y", "theta", "vx", "vy", "omega"]
 CORE_COLUMNS = ["t", "x", "y", "theta", "vx", "vy", "omega",
                 "est_x", "est_y", "est_theta", "est_vx", "est_vy", "est_omega",

@@ -133,12 +133,16 @@ class EmulatedWorld:
         periodic event at ``t`` was scheduled one period ago, the grid timer's only 1 ms ago, so it ran
         second (a reading at the tie is the same partial step as the grid's, and an actuator change commits
         that step itself)."""
+        self._commit_grid(t, False)
+
+    def _commit_grid(self, t: float, include_t: bool) -> None:
+        """The grid steps of the instants before ``t`` (and at ``t`` if ``include_t``)."""
         g = self._grid_next
-        if g >= t:
+        if g > t or (g == t and not include_t):
             return
         first, dt, k = self._grid_first, self._grid_dt, self._grid_k
         integrate = self._integrate_to
-        while g < t:
+        while g < t or (include_t and g == t):
             integrate(g)
             k += 1
             g = first + k * dt
@@ -151,13 +155,9 @@ class EmulatedWorld:
         (a look after the run stopped at ``t``), the step of a grid instant at ``t`` too: its timer had run."""
         now = self.clock.now()
         if t < now:
-            self.catch_up(t)
-            return
-        self.catch_up(now)
-        if self._grid_next == now and not self.clock.running:
-            self._integrate_to(now)
-            self._grid_k += 1
-            self._grid_next = self._grid_first + self._grid_k * self._grid_dt
+            self._commit_grid(t, False)
+        else:
+            self._commit_grid(now, not self.clock.running)
 
     def advance(self, t: float) -> None:
         """Commit the motion up to ``t``: the grid steps, then a partial step to ``t`` itself."""
@@ -309,10 +309,9 @@ class HovercraftWorld(EmulatedWorld):
     def _step(self, h: float) -> None:
         # _force_over(h), servo.advance(h) and the motor's new speed, each computed once (the same values)
         motor, servo = self.motor, self.servo
-        rpm0, target = motor.rpm, motor.target
-        rpm1 = target + (rpm0 - target) * motor._decay(h)
+        rpm1 = motor.rpm_after(h)
         ang1 = servo.angle_after(h)
-        rpm = 0.5 * (rpm0 + rpm1)
+        rpm = 0.5 * (motor.rpm + rpm1)
         if rpm == 0.0:
             fx = fy = 0.0
         else:

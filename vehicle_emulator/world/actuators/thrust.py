@@ -15,15 +15,20 @@ def force_angle_from_rudder(phi: float, truth: VehicleTruth) -> float:
     return (phi - truth.regression_offset) / (-truth.regression_slope)
 
 
+def rudder_loss_factor(phi: float, truth: VehicleTruth) -> float:
+    """Fig. 4.5's loss of thrust with the rudder out of line: 1 - rudder_loss (phi / phi_stop)^2, phi in rad and
+    phi_stop the larger mechanical stop."""
+    r = phi / max(abs(truth.rudder_min), abs(truth.rudder_max))
+    return 1.0 - truth.rudder_loss * r * r
+
+
 def forward_thrust(rpm: float, phi: float, truth: VehicleTruth) -> float:
     """Forward thrust magnitude (N) at ``rpm`` >= 0 and rudder angle ``phi`` (rad): Fig. 4.5 shape.
 
-    F = c2 krpm^2 (1 - rudder_loss (phi / phi_stop)^2), krpm = rpm/1000, phi_stop the larger mechanical stop.
+    F = c2 krpm^2 (1 - rudder_loss (phi / phi_stop)^2), krpm = rpm/1000 (:func:`rudder_loss_factor`).
     """
     k = rpm * 1e-3
-    stop = max(abs(truth.rudder_min), abs(truth.rudder_max))
-    r = phi / stop
-    return truth.c2 * k * k * (1.0 - truth.rudder_loss * r * r)
+    return truth.c2 * k * k * rudder_loss_factor(phi, truth)
 
 
 def reverse_ratio(krpm: float, truth: VehicleTruth) -> float:
@@ -52,18 +57,26 @@ def thrust_force(rpm: float, phi: float, truth: VehicleTruth) -> tuple[float, fl
     if rpm == 0.0:
         return 0.0, 0.0
     a = force_angle_from_rudder(phi, truth)
+    return _thrust_along(rpm, rudder_loss_factor(phi, truth), math.cos(a), math.sin(a), truth)
+
+
+def _thrust_along(rpm: float, loss: float, cos_a: float, sin_a: float, truth: VehicleTruth) -> tuple[float, float]:
+    """(F_X, F_Y) for a nonzero signed ``rpm`` along the direction (cos_a, sin_a) with the rudder's loss factor:
+    forward c2 krpm^2 loss, reverse the same at |RPM| times eq. 4.4's ratio, opposite."""
     if rpm > 0.0:
-        t = forward_thrust(rpm, phi, truth)
+        k = rpm * 1e-3
+        t = truth.c2 * k * k * loss
     else:
-        t = -forward_thrust(-rpm, phi, truth) * reverse_ratio(-rpm * 1e-3, truth)
-    return t * math.cos(a), t * math.sin(a)
+        k = -rpm * 1e-3
+        t = -(truth.c2 * k * k * loss) * reverse_ratio(-rpm * 1e-3, truth)
+    return t * cos_a, t * sin_a
 
 
 class ThrustOfRudder:
     """:func:`thrust_force` for a stream of (RPM, rudder angle) pairs, the rudder's part (the force direction
-    of eq. 4.3, its cosine and sine, the rudder loss factor) kept for the last angle: the servo rests at its
-    target between commands, so the same angle comes back physics step after physics step.  The same floats
-    as :func:`thrust_force` (the same operations; ``tests/emulator/test_thrust_cache.py``)."""
+    of eq. 4.3, its cosine and sine, the loss factor) kept for the last angle: the servo rests at its target
+    between commands, so the same angle comes back physics step after physics step.  The same floats as
+    :func:`thrust_force` (``tests/emulator/test_thrust_cache.py``)."""
 
     __slots__ = ("truth", "_phi", "_loss", "_cos", "_sin")
 
@@ -75,17 +88,9 @@ class ThrustOfRudder:
     def __call__(self, rpm: float, phi: float) -> tuple[float, float]:
         if rpm == 0.0:
             return 0.0, 0.0
-        tr = self.truth
         if phi != self._phi:
-            a = force_angle_from_rudder(phi, tr)
-            r = phi / max(abs(tr.rudder_min), abs(tr.rudder_max))
-            self._loss = 1.0 - tr.rudder_loss * r * r
+            a = force_angle_from_rudder(phi, self.truth)
+            self._loss = rudder_loss_factor(phi, self.truth)
             self._cos, self._sin = math.cos(a), math.sin(a)
             self._phi = phi
-        if rpm > 0.0:
-            k = rpm * 1e-3
-            t = tr.c2 * k * k * self._loss
-        else:
-            k = -rpm * 1e-3
-            t = -(tr.c2 * k * k * self._loss) * reverse_ratio(-rpm * 1e-3, tr)
-        return t * self._cos, t * self._sin
+        return _thrust_along(rpm, self._loss, self._cos, self._sin, self.truth)
