@@ -54,11 +54,11 @@ def run(seconds: float, spec: dict, sensors: bool = True) -> tuple[float, int, i
 
     clock.call_every(0.02, command)
     clock.call_every(0.01, d.encoder.count)
-    t0 = time.perf_counter()
+    t0 = time.process_time()         # CPU time, as the whole-mission rows count it
     clock.run_until(seconds)
-    wall = time.perf_counter() - t0
+    cpu = time.process_time() - t0
     d.close()
-    return seconds / wall, n["imu"], n["cricket"]
+    return seconds / cpu, n["imu"], n["cricket"]
 
 
 def sim_cpu(mission: Path, out: Path, *extra: str) -> tuple[float, float, float]:
@@ -82,7 +82,7 @@ def sim_cpu(mission: Path, out: Path, *extra: str) -> tuple[float, float, float]
     return own, children, total
 
 
-def whole_mission() -> None:
+def whole_mission(world_factor: float) -> None:
     text = (REPO / "missions" / "default.toml").read_text()
     with tempfile.TemporaryDirectory(prefix="bench-mission-") as tmp:
         work = Path(tmp)
@@ -101,6 +101,10 @@ def whole_mission() -> None:
     print("whole mission, hover-gs sim of the default mission (CPU s of the command and its children)")
     print(f"  marginal: 60 s of flight in {cpu[70] - cpu[10]:.2f} CPU s -> {1.0 / per_s:.1f}x real time "
           f"(goal >= {GOAL:.0f}x: {1.0 / per_s / GOAL:.2f}x of it)")
+    print(f"  of which the world alone (the full-fidelity row above, {1e3 / world_factor:.1f} ms per simulated s): "
+          f"{100.0 / world_factor / per_s:.0f} %; the rest (agent, MAVLink both ways, shaper, GS, tlog, trace) "
+          f"{(per_s - 1.0 / world_factor) * 1e3:.1f} ms per simulated s.  {GOAL:.0f}x allows {1e3 / GOAL:.0f} ms "
+          f"for all of it")
     print(f"  whole 20 s command (--no-plots): {20.0 / whole:.2f} CPU s -> {whole:.1f}x real time "
           f"(goal <= {MISSION_GOAL_CPU_S} CPU s)")
     print(f"  start-up: 1 s mission {cpu[1]:.2f} CPU s less 1 s of flight = {startup:.2f} CPU s "
@@ -122,12 +126,12 @@ def main() -> None:
     rows = [("hovercraft, full fidelity", *run(a.seconds, hover)),
             ("hovercraft, sensors unread", *run(a.seconds, hover, sensors=False)),
             ("rotating platform", *run(a.seconds, platform))]
-    print(f"emulated world, {a.seconds:.0f} s simulated per row (goal >= {GOAL:.0f}x real time)")
+    print(f"emulated world, {a.seconds:.0f} s simulated per row, CPU time (goal >= {GOAL:.0f}x real time)")
     print(f"{'configuration':30s} {'real-time factor':>17s} {'vs goal':>8s} {'IMU samples':>12s} {'Cricket':>8s}")
     for name, rtf, n_imu, n_cr in rows:
         print(f"{name:30s} {rtf:16.1f}x {rtf / GOAL:7.2f}x {n_imu:12d} {n_cr:8d}")
     if not a.no_mission:
-        whole_mission()
+        whole_mission(rows[0][1])
 
 
 if __name__ == "__main__":

@@ -17,7 +17,9 @@ Beside them in the same run, each right after the real call it is compared with 
 yardstick: per HIGHRES_IMU, pymavlink's decode of the same frame and two filterpy KalmanFilter predicts (a
 2-state and a 6-state filter); per control step a law (eq. 2.16, zero velocity), one ``np.interp`` look-up in a
 thrust-table row and a HOVER_ACTUATOR_CMD pack; and their sum, step plus the latest sample (the "naive GS
-cycle" once measured at p50 109 µs, p99 165 µs).  Each figure is the time of one call (``time.perf_counter``), p50 and p99 over the run.
+cycle" once measured at p50 109 µs, p99 165 µs).  Each figure is the time of one call, p50 and p99 over the run, on two clocks side
+by side: the wall clock (``time.perf_counter``) and the thread's CPU time (``time.thread_time``), which leaves
+out the time other processes held the CPU (on this shared 2-core machine the wall p99 is mostly theirs).
 
     python benchmarks/bench_gs_cost.py [--mission default] [--json]
 """
@@ -56,6 +58,18 @@ _MOD = dialect()
 CRICKET_IDS = frozenset({_MOD.MAVLINK_MSG_ID_HOVER_CRICKET_FIX, _MOD.MAVLINK_MSG_ID_HOVER_CRICKET_RANGES})
 
 
+def _now() -> tuple[float, float]:
+    """Both clocks at once: the wall clock (``time.perf_counter``) and this thread's CPU time
+    (``time.thread_time``, which does not count the time the thread waited for the CPU)."""
+    return time.perf_counter(), time.thread_time()
+
+
+def _since(t0: tuple[float, float]) -> tuple[float, float]:
+    """(wall, CPU) s since ``t0`` of :func:`_now`."""
+    w, c = _now()
+    return w - t0[0], c - t0[1]
+
+
 def _msg_id(frame: bytes) -> int:
     return frame[7] | frame[8] << 8 | frame[9] << 16 if frame[0] == 0xFD else frame[5]
 
@@ -82,16 +96,15 @@ class Yardstick:
         self.msg = None
         self.seq = 0
         self.sample, self.step, self.cycle = [], [], []
-        self._last_sample = 0.0
+        self._last_sample = (0.0, 0.0)
 
     def on_frame(self, frame: bytes) -> None:
         """pymavlink's decode of the HIGHRES_IMU frame and two filterpy predicts."""
-        pc = time.perf_counter
-        t0 = pc()
+        t0 = _now()
         self.msg = self.mav.decode(bytearray(frame))
         self.kf1.predict()
         self.kf2.predict()
-        self._last_sample = pc() - t0
+        self._last_sample = _since(t0)
         self.sample.append(self._last_sample)
 
     def on_step(self) -> None:
@@ -100,15 +113,14 @@ class Yardstick:
         if msg is None:
             return
         p = self.p
-        pc = time.perf_counter
-        t0 = pc()
+        t0 = _now()
         fx, fy = zero_velocity_2_16(p.m * msg.xacc * 0.01, p.m * msg.yacc * 0.01, 0.0, p, 1.0, 2.5)
         rpm = float(np.interp(fx, self.forces, self.row))
         self.seq = (self.seq + 1) & 0xFFFF
         self.mav.hover_actuator_cmd_encode(int(msg.time_usec), 1, 1, self.seq, 1500.0, rpm, 1, 0).pack(self.mav)
-        dt = pc() - t0
+        dt = _since(t0)
         self.step.append(dt)
-        self.cycle.append(self._last_sample + dt)
+        self.cycle.append((self._last_sample[0] + dt[0], self._last_sample[1] + dt[1]))
 
 
 def fly(mission, tlog_path, yard: Yardstick) -> tuple[list, list, list, list, list, list]:
@@ -119,7 +131,6 @@ def fly(mission, tlog_path, yard: Yardstick) -> tuple[list, list, list, list, li
     messages (HOVER_CRICKET_FIX, HOVER_CRICKET_RANGES), where the replays run now."""
     imu_cost, step_cost, publish_cost, replayed = [], [], [], []
     cricket_cost, cricket_replayed = [], []
-    pc = time.perf_counter
     on_bytes = endpoint_mod.MavEndpoint._on_bytes
     step = autopilot_mod.Autopilot._step
     publish = getattr(autopilot_mod.Autopilot, "_publish", None)   # None: a tree before telemetry subscribed
@@ -135,28 +146,28 @@ def fly(mission, tlog_path, yard: Yardstick) -> tuple[list, list, list, list, li
             if self.name != "gs" or len(data) < 10 or _msg_id(data) not in CRICKET_IDS:
                 return on_bytes(self, data)
             r0 = replays[0]
-            t0 = pc()
+            t0 = _now()
             on_bytes(self, data)
-            cricket_cost.append(pc() - t0)
+            cricket_cost.append(_since(t0))
             cricket_replayed.append(replays[0] != r0)
             return
         r0 = replays[0]
-        t0 = pc()
+        t0 = _now()
         on_bytes(self, data)
-        imu_cost.append(pc() - t0)
+        imu_cost.append(_since(t0))
         replayed.append(replays[0] != r0)
         yard.on_frame(data)
 
     def timed_step(self):
-        t0 = pc()
+        t0 = _now()
         step(self)
-        step_cost.append(pc() - t0)
+        step_cost.append(_since(t0))
         yard.on_step()
 
     def timed_publish(self, s):
-        t0 = pc()
+        t0 = _now()
         publish(self, s)
-        publish_cost.append(pc() - t0)
+        publish_cost.append(_since(t0))
 
     endpoint_mod.MavEndpoint._on_bytes = timed_on_bytes
     fusion_mod.DelayedFusionEstimator._replay = counted_replay
@@ -175,12 +186,15 @@ def fly(mission, tlog_path, yard: Yardstick) -> tuple[list, list, list, list, li
         if publish is not None:
             autopilot_mod.Autopilot._publish = publish
     # every step published once (a supervisor's safe-hold step publishes nothing: it has no law step)
-    control = [s - p for s, p in zip(step_cost, publish_cost)] if len(publish_cost) == len(step_cost) else []
+    control = [(s[0] - p[0], s[1] - p[1]) for s, p in zip(step_cost, publish_cost)] if len(publish_cost) == len(step_cost) else []
     return imu_cost, step_cost, control, replayed, cricket_cost, cricket_replayed
 
 
 def pct(v: list, q: float) -> float:
-    return 1e6 * float(np.percentile(np.asarray(v), q))
+    return float(np.percentile(np.asarray(v, float) * 1e6, q)) if v else float("nan")
+
+
+TIMERS = ("wall", "cpu")
 
 
 def main() -> None:
@@ -206,20 +220,32 @@ def main() -> None:
             ("yardstick per step (law + look-up + pack)", y_step),
             ("yardstick cycle (parse + 2 predicts + law + look-up + pack)", y_cycle)]
     rows = [(name, v) for name, v in rows if v]
-    out = {name: {"n": len(v), "p50_us": pct(v, 50), "p99_us": pct(v, 99)} for name, v in rows}
+    out = {name: {"n": len(v), **{f"{k}_{tm}": pct([c[i] for c in v], q) for i, tm in enumerate(TIMERS)
+                                  for k, q in (("p50_us", 50), ("p99_us", 99))}}
+           for name, v in rows}
     if a.json:
         print(json.dumps(out))
         return
-    print(f"ground-station cost in lockstep, mission {a.mission} (real fidelity), goal p99 <= {GOAL_MS * 1e3:.0f} µs")
-    print(f"{'':62s} {'n':>6s} {'p50 µs':>8s} {'p99 µs':>8s} {'p99/goal':>9s}")
+    print(f"ground-station cost in lockstep, mission {a.mission} (real fidelity), goal p99 <= {GOAL_MS * 1e3:.0f} µs;")
+    print("each call timed on the wall clock and on the thread's CPU time (which leaves out the time other")
+    print("processes held the CPU: on a loaded machine the wall p99 is theirs)")
+    print(f"{'':62s} {'n':>6s} {'wall p50':>9s} {'wall p99':>9s} {'cpu p50':>8s} {'cpu p99':>8s} {'cpu p99/goal':>13s}")
     for name, v in rows:
         r = out[name]
-        print(f"{name:62s} {r['n']:6d} {r['p50_us']:8.1f} {r['p99_us']:8.1f} {r['p99_us'] / (GOAL_MS * 1e3):9.2f}")
+        print(f"{name:62s} {r['n']:6d} {r['p50_us_wall']:9.1f} {r['p99_us_wall']:9.1f} {r['p50_us_cpu']:8.1f} "
+              f"{r['p99_us_cpu']:8.1f} {r['p99_us_cpu'] / (GOAL_MS * 1e3):13.2f}")
+    # the budget view (issue 16 goal 1): CPU per simulated second, means (the sum over the run / its duration)
+    dur = float(mission.duration)
+    gs = (sum(c[1] for c in imu) + sum(c[1] for c in cricket) + sum(c[1] for c in steps)) / dur
+    ys = (sum(c[1] for c in y_sample) + sum(c[1] for c in y_step)) / dur
+    print(f"CPU per simulated second: the GS {gs * 1e3:.1f} ms (HIGHRES_IMU, Cricket messages, control steps), "
+          f"the yardstick {ys * 1e3:.1f} ms; 50x real time leaves 20 ms for all of it (world, agent, link, GS)")
     cyc = out[rows[-1][0]]
     for name, v in rows[:-3]:
         r = out[name]
         name = name.strip()
-        print(f"{name}: p50 {r['p50_us'] / cyc['p50_us']:.2f}x, p99 {r['p99_us'] / cyc['p99_us']:.2f}x the yardstick cycle")
+        print(f"{name}: CPU p50 {r['p50_us_cpu'] / cyc['p50_us_cpu']:.2f}x, p99 {r['p99_us_cpu'] / cyc['p99_us_cpu']:.2f}x "
+              f"the yardstick cycle")
 
 
 if __name__ == "__main__":
