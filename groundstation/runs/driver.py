@@ -6,6 +6,7 @@ mission's output folder; with ``--all`` a ``report.md`` beside them.
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import datetime as _dt
 import json
@@ -38,6 +39,9 @@ class RunOptions:
     # hover-gs sweep: (mission, trace rows) -> dict of study figures, kept in metrics.json under "figures"
     row_figures: object = None
     workers: int | None = None   # sim: lockstep missions in this many worker processes (None: one per core)
+    # False: no trace.csv, ideal_trace.csv or telemetry.tlog, only metrics.json (hover-gs sweep's runs whose
+    # folders are not kept: their rows give the figures in memory)
+    files: bool = True
 
 
 @dataclass
@@ -231,15 +235,17 @@ def _run_one(mission, out: Path, opts: RunOptions, plotter=None) -> Outcome:
     tlog_path = out / "telemetry.tlog"
     trace_path = out / "trace.csv"
     live = bool(opts.realtime or opts.link_url)
+    files = opts.files or live          # a run on a link always keeps its tlog and trace
     if mission.fidelity == "ideal" and not live:
         rows = ideal_rows
-        TlogWriter(tlog_path).close()  # an ideal run exchanges no MAVLink: an empty, valid tlog
-        write_trace(trace_path, rows)
+        if files:
+            TlogWriter(tlog_path).close()  # an ideal run exchanges no MAVLink: an empty, valid tlog
+            write_trace(trace_path, rows)
     else:
         # trace.csv streamed as the rows happen; a realtime run keeps none of them in memory (issue 13)
-        sink = TraceStream(trace_path, keep_rows=not live, expect_truth=not opts.link_url)
+        sink = TraceStream(trace_path if files else None, keep_rows=not live, expect_truth=not opts.link_url)
         try:
-            with TlogWriter(tlog_path) as tlog:
+            with (TlogWriter(tlog_path) if files else contextlib.nullcontext()) as tlog:
                 epoch = time.time()
                 progress = None if opts.quiet else _progress_printer(mission)
                 if opts.link_url:
@@ -266,14 +272,14 @@ def _run_one(mission, out: Path, opts: RunOptions, plotter=None) -> Outcome:
                     from ..vehicle_session import read_signing_key
 
                     result = run_lockstep(mission, delay_compensation=dc, link_profile=mission.link_profile,
-                                          on_raw=on_raw, progress=progress, forward=opts.forward,
+                                          on_raw=on_raw if files else None, progress=progress, forward=opts.forward,
                                           signing_key=read_signing_key(opts.signing_key_file), row_sink=sink)
                 if progress is not None:
                     progress(None, None)
         finally:
             sink.close()
         rows = result.rows
-    if ideal_rows is not rows:
+    if ideal_rows is not rows and files:
         write_trace(out / "ideal_trace.csv", ideal_rows)
     link = dict(result.health) if result is not None else {}
     meta = {"fidelity": mission.fidelity, "seed": mission.seed, "link_profile": mission.link_profile,
@@ -324,7 +330,34 @@ def _verdict_line(sup: dict) -> str:
 
 def simulate_ideal_rows(mission) -> list[dict]:
     """The ideal twin (thesis section 6.1.1): the mission's laws closed around eq. 2.11, no sensors, link or
-    actuators; as trace rows with the phase's law name in ``law``."""
+    actuators; as trace rows with the phase's law name in ``law``.
+
+    It depends on the phases, the initial state, the ground station's vehicle and the duration, not on the
+    seed, link or fidelity: a process that flies the same mission again (a sweep's worker going through the
+    seeds of one grid point) takes the rows of the last few twins it computed (:data:`IDEAL_MEMO_SIZE`), as
+    copies."""
+    key = _ideal_key(mission)
+    hit = _IDEAL_MEMO.pop(key, None)
+    if hit is None:
+        hit = _ideal_rows(mission)
+    _IDEAL_MEMO[key] = hit                    # the newest last
+    while len(_IDEAL_MEMO) > IDEAL_MEMO_SIZE:
+        del _IDEAL_MEMO[next(iter(_IDEAL_MEMO))]
+    return [dict(r) for r in hit]
+
+
+IDEAL_MEMO_SIZE = 4
+_IDEAL_MEMO: dict = {}
+
+
+def _ideal_key(mission) -> str:
+    """What the ideal twin is computed from, as text (the phases' laws, parameters and ends, the initial state,
+    the vehicle, the duration)."""
+    return json.dumps([[(p.law, p.params, p.until) for p in mission.phases], mission.initial, mission.vehicle,
+                       float(mission.duration)], sort_keys=True, default=repr)
+
+
+def _ideal_rows(mission) -> list[dict]:
     from ..control.ideal import simulate_ideal
 
     cols = simulate_ideal(mission.phases, mission.initial, mission.vehicle, float(mission.duration))

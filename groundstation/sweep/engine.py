@@ -57,7 +57,8 @@ def run_task(task) -> dict:
             out = Path(tmp) / "run"
         with figure_recorder(t.get("figures")) as record:
             opts = RunOptions(out=str(out), plots=bool(t.get("plots")), quiet=True,
-                              row_figures=figure_function(t.get("figures"), record))
+                              row_figures=figure_function(t.get("figures"), record),
+                              files=bool(t.get("out")))      # a folder not kept: no trace or tlog written
             if t.get("options") is not None:       # sim: the command's own options (plots, ...)
                 opts = t["options"]
             with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(ebuf):
