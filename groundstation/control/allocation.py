@@ -329,13 +329,16 @@ class Allocator:
             # judged on each direction's achievable set (the reachable line, the table and RPM limits): its
             # closest point is the projection, whatever the delivery convention (``angle_mode``) is
             stay = self.lut(fx, fy, self._dir, angle_mode="project")
-            other = self.lut(fx, fy, -self._dir, angle_mode="project")
-            e_stay = math.hypot(fx - stay.fx_applied, fy - stay.fy_applied)
-            e_other = math.hypot(fx - other.fx_applied, fy - other.fy_applied)
-            if switch_pays(e_stay, e_other, mag, self.dead_time_s(-self._dir), self.horizon_s, self.hysteresis_N):
-                self._dir = -self._dir
-                self.reversals += 1
-                stay = other
+            e_stay = self._error_of(stay, fx, fy)
+            # a switch must do better by the margin (switch_pays): within it of the request, staying wins
+            # whatever the other side gives, so it is not looked up
+            if e_stay > self.hysteresis_N:
+                other = self.lut(fx, fy, -self._dir, angle_mode="project")
+                if switch_pays(e_stay, self._error_of(other, fx, fy), mag, self.dead_time_s(-self._dir),
+                               self.horizon_s, self.hysteresis_N):
+                    self._dir = -self._dir
+                    self.reversals += 1
+                    stay = other
             if self.angle_mode == "project" or self.phi_min < stay.rudder_deg < self.phi_max:
                 return stay     # the rudder was not clipped: both angle modes give this same result
             return self.lut(fx, fy, self._dir)
@@ -348,6 +351,11 @@ class Allocator:
             self._dir = -self._dir
             self.reversals += 1
         return self.lut(fx, fy, self._dir)
+
+    @staticmethod
+    def _error_of(a: Allocation, fx: float, fy: float) -> float:
+        """|F_req − F_applied| of a LUT result (N)."""
+        return math.hypot(fx - a.fx_applied, fy - a.fy_applied)
 
     def lut(self, fx: float, fy: float, sign: float, angle_mode: str | None = None) -> Allocation:
         """The LUT for a given thrust direction (``sign`` +1 forward, −1 reverse), stateless: polar, dead zone,
