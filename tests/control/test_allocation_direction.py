@@ -222,14 +222,13 @@ def _delay_bench():
     return mod
 
 
-@pytest.mark.xfail(strict=True, reason="since missions begin at arming (issue 12's control session): seed 2 "
-                   "spins down in 1.48 s with the old rule and 0.90 s with best (was ~7 s against ~2.5 s); the "
-                   "rule comparison is to be re-run over seeds 1-3")
 def test_compensated_high_gain_spin_down_is_faster_with_best(monkeypatch):
     """Issue 5's finding, side by side (lockstep, real fidelity, f2m-f2m-22k, seed 2, same mission): law 2.16
     at k1 = 8, k2 = 20 with delay compensation from Table 6.1's start.  The old rule reverses the fan on the sign
-    of a tiny F_X under a saturated lateral request and spins down in ~7 s (seeds 1-3: 7.2 / 6.8 / 9.7 s);
-    "best" keeps the stronger forward thrust and takes ~2.5 s (3.0 / 2.4 / 2.8 s)."""
+    of a tiny F_X under a saturated lateral request; "best" keeps the stronger forward thrust.  Re-measured since
+    missions begin at arming (issue 12), seeds 1-3: below 2 % of the start at 2.12 / 1.48 / 4.46 s with the old
+    rule against 1.34 / 0.90 / 1.60 s with "best" (0.36-0.63 of it), the largest tail energy over 15-20 s
+    1.11 / 0.90 / 1.40 % against 0.22 / 0.31 / 0.18 %.  (Before arming: ~7 s against ~2.5 s.)"""
     bench = _delay_bench()
     got = {}
     for rule in ("hysteresis", "best"):
@@ -238,9 +237,9 @@ def test_compensated_high_gain_spin_down_is_faster_with_best(monkeypatch):
         got[rule] = bench.fly(("table6.1", 8.0, 20.0, 2, True, 20.0), 0.0)
     old, new = got["hysteresis"], got["best"]
     assert new["issue_2pct_15s"], new
-    assert new["t_below_2pct_s"] < 4.0, new
-    assert old["t_below_2pct_s"] is None or old["t_below_2pct_s"] > new["t_below_2pct_s"] + 2.0, (old, new)
-    assert new["tail_max_pct"] < old["tail_max_pct"], (old, new)
+    assert new["t_below_2pct_s"] < 2.0, new
+    assert old["t_below_2pct_s"] is None or new["t_below_2pct_s"] < 0.75 * old["t_below_2pct_s"], (old, new)
+    assert new["tail_max_pct"] < 0.5 * old["tail_max_pct"], (old, new)
 
 
 def test_bad_option_is_one_line_from_the_cli(tmp_path):
