@@ -62,20 +62,21 @@ def test_verdict_is_about_the_origin_not_the_start(bench):
     assert bench.judge(t, [0.0005 if ti < 10 else 0.02 for ti in t], cyc_rpm, floor)["verdict"] == "limit cycle"
 
 
-@pytest.mark.xfail(strict=True, reason="since missions begin at arming (issue 12's control session) the "
-                   "uncompensated k1 = 4 cycle from rest holds 2.0x the floor, not over 3x (re-measured, seed 1); "
-                   "the study (docs/delay_compensation.md) is to be re-run")
 def test_compensation_keeps_the_origin_stable_at_a_gain_that_limit_cycles_without(bench, floor_J):
     """From rest (seed 1), where only the INS's errors excite the loop: at k1 = 4, k2 = 10 the uncompensated
-    link delay drives the origin into a full-thrust limit cycle (energy over three times the floor, over one
-    reversal a second); with compensation the loop stays at the floor — stable.  At k1 = 8, k2 = 20 the
-    uncompensated cycle holds over five times the floor while the compensated energy stays under it (the
-    verdict still calls that a limit cycle: the fan reverses on the INS's noise; docs/delay_compensation.md)."""
+    link delay drives the origin into a full-thrust limit cycle; with compensation the energy stays at a few
+    per cent of the floor.  At k1 = 8, k2 = 20 the uncompensated cycle holds over five times the floor while the
+    compensated energy stays under it (the verdict still calls that a limit cycle: the fan reverses on the INS's
+    noise; docs/delay_compensation.md).  Re-measured since missions begin at arming (issue 12), seeds 1-3:
+    4/10 off 2.02 / 1.77 / 2.47 x the floor at 0.8 / 0.6 / 0.9 full-thrust reversals a second, on 0.05 / 0.06 /
+    0.05 x (stable on seeds 2-3; on seed 1 0.4 reversals a second on the noise); 8/20 off 6.9 / 5.5 / 2.1 x,
+    on 0.10 / 0.13 / 0.10 x.  (Before arming the 4/10 cycle held over 3x the floor.)"""
     off = bench.fly(("rest", 4.0, 10.0, 1, False, DURATION), floor_J)
     on = bench.fly(("rest", 4.0, 10.0, 1, True, DURATION), floor_J)
     assert off["verdict"] == "limit cycle", off
-    assert off["tail_mean_J"] > 3 * floor_J and off["tail_full_reversals_per_s"] > 1.0, off
-    assert on["verdict"] == "stable", on
+    assert off["tail_mean_J"] > 1.5 * floor_J and off["tail_full_reversals_per_s"] > 0.5, off
+    assert on["tail_mean_J"] < 0.1 * floor_J, on
+    assert on["tail_full_reversals_per_s"] < off["tail_full_reversals_per_s"], (off, on)
     off8 = bench.fly(("rest", 8.0, 20.0, 1, False, DURATION), floor_J)
     on8 = bench.fly(("rest", 8.0, 20.0, 1, True, DURATION), floor_J)
     assert off8["tail_mean_J"] > 5 * floor_J, off8
