@@ -9,6 +9,7 @@ The heading error is θ̂ = wrap(θ − θ̄) in (−π, π]; the pointing toler
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from . import laws
 from .spec import LawId
@@ -234,6 +235,35 @@ def cone_force(fx: float, fy: float, cone_rad: float, f_rev_lat: float, side: fl
     return want * abs(fy) / t, fy
 
 
+def band_excess(x: float, band: float) -> float:
+    """How far ``x`` lies outside [−band, band] (signed; 0 inside).  Ours: the rate servo's P_X error through
+    it (``vx_band``) leaves the fan on its side while the craft creeps slower than the band along X, so that
+    the small torques of a hold come from the rudder on the cone's edge, not from a fan reversal each."""
+    return x - band if x > band else (x + band if x < -band else 0.0)
+
+
+class FirstOrderLowPass:
+    """y ← y + (1 − e^(−Δt/τ)) (u − y), the exact discretisation of τ ẏ = u − y for a held input, Δt from the
+    calls' times (the first call returns its input; τ = 0: no filtering).  Ours: the fast heading law's
+    ``omega_tau_s`` smooths the estimate's Ω, whose white gyro noise the inverse of eq. 6.2 amplifies 2.1× in
+    σ (:func:`groundstation.ins.equations.gyro_model_inverse_noise_gain`) to undo a lag of about 10 ms."""
+
+    __slots__ = ("tau", "t", "y")
+
+    def __init__(self, tau: float) -> None:
+        self.tau = float(tau)
+        self.t = None
+        self.y = 0.0
+
+    def update(self, t: float, u: float) -> float:
+        if self.tau <= 0.0 or self.t is None:
+            self.t, self.y = t, u
+            return u
+        a = 1.0 - math.exp(-max(t - self.t, 0.0) / self.tau)
+        self.t, self.y = t, self.y + a * (u - self.y)
+        return self.y
+
+
 class RateServo:
     """The force of our fast heading law (and of the stop law's terminal modes) for an angular-velocity reference Ω_ref (rad/s), and the
     fan side it keeps (+1 forward, −1 reverse) between calls:
@@ -241,28 +271,32 @@ class RateServo:
     * F_Y = J k_ω (Ω − Ω_ref)/d, so that Π̇ = −J k_ω (Ω − Ω_ref) (eq. 2.10, third line);
     * F_X servos P_X to γ c Ω (c = Π + d P_Y, clipped at m·``v_dump_max``) with the gyroscopic P_Y Π/J
       cancelled: ċ = −d P_X Π/J (eq. 2.10) then makes ċ = −d γ Ω² c, the smooth law's sculling of the lateral
-      momentum while turning;
+      momentum while turning; with ``vx_band`` > 0 (m/s) only the part of P_X − γ c Ω beyond m·vx_band is
+      servoed (:func:`band_excess`);
     * the request goes through :func:`cone_force` (torque first, the fan's side kept with a hysteresis), then
       |F| is clipped at ``f_max`` (the thrust table's 2 N)."""
 
     DEAD_ZONE_N = 0.05      # the allocator's dead zone (§6.1.1): below it the fan side is not changed
 
     def __init__(self, p, k_omega: float, k1: float, gamma: float, v_dump_max: float, f_max: float,
-                 cone_deg: float, f_rev_lat: float, side_hysteresis_N: float) -> None:
+                 cone_deg: float, f_rev_lat: float, side_hysteresis_N: float, vx_band: float = 0.0) -> None:
         self.p = p
         self.k_omega, self.k1, self.gamma, self.v_dump_max, self.f_max = k_omega, k1, gamma, v_dump_max, f_max
         self.cone, self.f_rev_lat, self.side_h = math.radians(cone_deg), f_rev_lat, side_hysteresis_N
+        self.vx_band = vx_band
         self.side = 0.0
 
-    def force(self, s: State, om_ref: float) -> tuple[float, float]:
+    def force(self, s: State, om_ref: float, forward: bool = False) -> tuple[float, float]:
+        """The force for the reference ``om_ref``; ``forward``: every lateral request is served forward (as
+        beyond ``f_rev_lat``), whatever F_X the P_X servo asks."""
         p = self.p
         fy = p.J * self.k_omega * (s.omega - om_ref) / p.d
         Px, Py, Pi = s.momenta(p)
         c = Pi + p.d * Py
         lim = p.m * self.v_dump_max
         px_ref = max(-lim, min(lim, self.gamma * c * Pi / p.J))
-        fx = -self.k1 * (Px - px_ref) / p.m - Py * Pi / p.J
-        fx, fy = cone_force(fx, fy, self.cone, self.f_rev_lat, self.side, self.side_h)
+        fx = -self.k1 * band_excess(Px - px_ref, p.m * self.vx_band) / p.m - Py * Pi / p.J
+        fx, fy = cone_force(fx, fy, self.cone, 0.0 if forward else self.f_rev_lat, self.side, self.side_h)
         f = math.hypot(fx, fy)
         if self.f_max > 0 and f > self.f_max:
             fx, fy = fx * self.f_max / f, fy * self.f_max / f
@@ -282,7 +316,11 @@ class FastHeadingLaw(PhaseLaw):
     * the rate servo F_Y = J k_ω (Ω − Ω_ref)/d (Π̇ = −J k_ω (Ω − Ω_ref), eq. 2.10) has a stiffer default gain;
     * F_X servos P_X to γ c Ω (the smooth law's sculling of c = Π + d P_Y, eq. 2.10) with the gyroscopic term
       cancelled, and the request is then put on the edge of the forward cone when the torque needs it
-      (:func:`cone_force`, ``cone_deg`` ≈ 23°, the rudder's reach through eq. 4.3): the torque asked is given.
+      (:func:`cone_force`, ``cone_deg`` ≈ 23°, the rudder's reach through eq. 4.3): the torque asked is given;
+    * ``forward_deg`` > 0: while |θ̂| is beyond it every torque is asked with the fan forward (no reversal in
+      the turn: a reversal and the ESC's brake leave no force for 0.3-0.5 s, section 4.2.1);
+    * ``omega_tau_s`` > 0: the Ω the law acts on is the estimate's low-passed with that time constant
+      (:class:`FirstOrderLowPass`; 0, the default, is the estimate itself).
     ``mode`` is always "track"; ``inside`` tells whether |θ̂| ≤ δ.
     """
 
@@ -291,14 +329,17 @@ class FastHeadingLaw(PhaseLaw):
 
     def __init__(self, vehicle, heading: float, tolerance_deg: float, k: float, omega: float, alpha: float,
                  k_omega: float, k1: float, gamma: float, v_dump_max: float, f_max: float, cone_deg: float,
-                 f_rev_lat: float, latch_deg: float, side_hysteresis_N: float) -> None:
+                 f_rev_lat: float, latch_deg: float, side_hysteresis_N: float, omega_tau_s: float = 0.0,
+                 vx_band: float = 0.0, forward_deg: float = 0.0) -> None:
         super().__init__(vehicle)
         self.heading = heading
         self.delta = math.radians(tolerance_deg)
         self.k, self.omega, self.alpha, self.k_omega = k, omega, alpha, k_omega
+        self.omega_lp = FirstOrderLowPass(omega_tau_s)
+        self.forward = math.radians(forward_deg) if forward_deg > 0 else math.inf
         self.latch = math.radians(latch_deg)
         self.servo = RateServo(self.p, k_omega, k1, gamma, v_dump_max, f_max, cone_deg, f_rev_lat,
-                               side_hysteresis_N)
+                               side_hysteresis_N, vx_band)
         self.mode = "track"
         self.inside = False
         self._err = None
@@ -317,8 +358,10 @@ class FastHeadingLaw(PhaseLaw):
         self._err = err
         self.inside = abs(wrap_pi(err)) <= self.delta
         om_ref = braking_rate_reference(err, self.k, self.alpha, self.omega)
-        fx, fy = self.servo.force(s, om_ref)
+        fx, fy = self.servo.force(s, om_ref, forward=abs(err) > self.forward)
         return fx, fy
 
     def step(self, t: float, s: State) -> ControlOutput:
+        if self.omega_lp.tau > 0.0:
+            s = replace(s, omega=self.omega_lp.update(t, s.omega))
         return self.out(*self.force(s))

@@ -125,6 +125,12 @@ _FAST = (
     Param("alpha", "pos", 1.5, "rad/s²", "deceleration of the braking curve"),
     Param("latch_deg", "nonneg", 30.0, "deg", "the error is re-wrapped only beyond 180° + this"),
     Param("f_max", "nonneg", 2.0, "N", "|F| clipped to this (0: no clip)"),
+    Param("omega_tau_s", "nonneg", 0.0, "s", "the law acts on Ω low-passed with this time constant",
+          default_doc="0 (off)"),
+    Param("vx_band", "nonneg", 0.0, "m/s", "the P_X servo leaves |V_X − γcΩ/m| up to this alone (the fan keeps "
+          "its side)", default_doc="0 (off)"),
+    Param("forward_deg", "nonneg", 0.0, "deg", "beyond this |θ̂| every torque is asked with the fan forward",
+          default_doc="0 (off)"),
 ) + _rate_servo("k1", 6.0, 6.0, 10.0, 0.5, 0.1)
 
 

@@ -71,6 +71,16 @@ DEFAULTS: dict = {
     "nav_accel_states": False,
     "nav_accel_walk": 1e-5,                                            # (m/s^2)^2/s
     "nav_accel_sigma0_mps2": 0.2,                                      # initial sigma, m/s^2 (~1.2 deg)
+    # how the inverse of eq. 6.2 scales the white gyro noise in the heading's process noise: "taps" (the sum of
+    # its squared taps, 4.4: one compensated sample's variance) or "dc" (its DC gain squared, 0.914: what the
+    # integrated heading sees)
+    "gyro_heading_noise_gain": "taps",
+    # the craft is known to be still (on its skirt, held by ground friction until the lift has inflated it)
+    # for the first rest_s seconds of the INS: a zero angular-rate and zero-velocity measurement every sample
+    # (0: off); the rate's variance is one sample's, gyro_noise_density / nominal_dt_s times the DC gain
+    # squared of the inverse of eq. 6.2, the velocity's rest_velocity_sigma_mps^2
+    "rest_s": 0.0,
+    "rest_velocity_sigma_mps": 0.002,
     "range_sigma_m": 0.02,
     "range_gate_sigma": 4.0,
     "cone_angle_model": True,         # raw ranges carry the eq. 5.7 cone-angle error: predict it
@@ -96,6 +106,9 @@ def merged_config(config: dict | None, kind: str | None = None) -> dict:
     if cfg["heading_noise_model"] not in (None, "thesis", "sampled"):
         raise UserError(f"ins config: heading_noise_model must be 'thesis', 'sampled' or None, "
                         f"got {cfg['heading_noise_model']!r}")
+    if cfg["gyro_heading_noise_gain"] not in ("taps", "dc"):
+        raise UserError(f"ins config: gyro_heading_noise_gain must be 'taps' or 'dc', "
+                        f"got {cfg['gyro_heading_noise_gain']!r}")
     if cfg["cricket_window"] not in ("auto", True, False):
         raise UserError(f"ins config: cricket_window must be 'auto', true or false, got {cfg['cricket_window']!r}")
     if cfg["cricket_heading_mode"] not in ("raw", "ins_assisted"):

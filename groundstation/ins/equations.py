@@ -135,6 +135,15 @@ def gyro_model_inverse_noise_gain() -> float:
     return (1.0 + params.GYRO_MODEL_A1 ** 2 + params.GYRO_MODEL_A2 ** 2) / (b * b)
 
 
+def gyro_model_inverse_dc_gain() -> float:
+    """DC gain of the inverse of eq. 6.2: (1 - 0.9805 + 0.2898) / 0.3236 = 0.956, the sum of its FIR taps.
+
+    What the heading sees of white gyro noise: the heading integrates the rate, so over many samples the FIR's
+    noise enters it with this gain (variance gain its square, 0.914), not with the sum of the squared taps of
+    :func:`gyro_model_inverse_noise_gain` (4.4), which is what one compensated rate sample carries."""
+    return (1.0 + params.GYRO_MODEL_A1 + params.GYRO_MODEL_A2) / params.GYRO_MODEL_B0
+
+
 def cone_angle_ratio(cone: float) -> float:
     """Eq. 5.7: e(theta) = r / rho, true over measured range, cone angle in radians."""
     return (params.CONE_E2 * cone + params.CONE_E1) * cone + params.CONE_E0

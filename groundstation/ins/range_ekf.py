@@ -26,7 +26,8 @@ import math
 import numpy as np
 
 from .config import Geometry
-from .equations import (cone_angle_ratio, cricket_heading, gyro_model_inverse_noise_gain, heading_step,
+from .equations import (cone_angle_ratio, cricket_heading, gyro_model_inverse_dc_gain,
+                        gyro_model_inverse_noise_gain, heading_step,
                         imu_point_initial_state,
                         magnetometer_aid, mechanization_step, output_at_reference_point, rotate_body_to_room,
                         slant_range, wrap_angle)
@@ -117,6 +118,7 @@ class RangeEkfChain:
         self.nis_log: list[tuple[str, float]] | None = None   # set to a list to record NIS values
         self.gated = 0
         self.fused = 0
+        self.rest_end = None     # the INS's first sample time + rest_s (set at the first sample)
 
     def wants(self, kind: str, unit: int) -> bool:
         cfg = self.cfg
@@ -141,7 +143,10 @@ class RangeEkfChain:
             self.w_prev = w
             fx, fy = rotate_body_to_room(self.th, Fx, Fy)
             self.fx_prev, self.fy_prev = fx - self.nx, fy - self.ny
+            if self.rest_end is None:
+                self.rest_end = t + float(cfg["rest_s"])
             self._fuse_mag(mag)
+            self._rest_updates()
             return
         th_k = heading_step(self.th, self.w_prev, w, dt)
         fx, fy = rotate_body_to_room(th_k, Fx, Fy)
@@ -174,7 +179,8 @@ class RangeEkfChain:
         Q = self._Q
         qg = cfg["gyro_noise_density"]
         if cfg["gyro_compensation"]:
-            qg *= gyro_model_inverse_noise_gain()
+            qg *= (gyro_model_inverse_noise_gain() if cfg["gyro_heading_noise_gain"] == "taps"
+                   else gyro_model_inverse_dc_gain() ** 2)
         qbg = cfg["gyro_bias_walk"]
         if cfg["gyro_saturation_guard"]:
             if saturated:
@@ -203,6 +209,7 @@ class RangeEkfChain:
         # P <- Phi P Phi' + Q (the error state itself is zero between updates: feedback configuration)
         self.kf.P = F @ self.kf.P @ F.T + Q
         self._fuse_mag(mag)
+        self._rest_updates()
 
     # -- updates -----------------------------------------------------------------------------------
     def _scalar_update(self, nu: float, r: float, label: str, gate: float | None) -> bool:
@@ -239,6 +246,28 @@ class RangeEkfChain:
             self.nx += d[NX]
             self.ny += d[NY]
         self.w_prev -= d[BG]
+
+    def _rest_updates(self) -> None:
+        """While the craft is known to be still (the first ``rest_s`` of the INS; the chain's time ``t``
+        before ``rest_end``): the true rate is 0 and the true velocity is 0.  Rate: z = 0 = w - dbg (dx = true -
+        estimate, w = gz - b_g the bias-corrected rate), so H has -1 at the gyro bias and the innovation is -w;
+        its variance is one compensated sample's white noise as the heading sees it (the density over the
+        nominal tick times the DC gain squared of the inverse of eq. 6.2), so N samples average the bias as
+        their mean would.  Velocity: z = 0 per room axis, H = 1 at dv."""
+        cfg = self.cfg
+        if self.rest_end is None or self.t is None or self.t >= self.rest_end:
+            return
+        H = self._H
+        H[0, :] = 0.0
+        H[0, BG] = -1.0
+        gain = gyro_model_inverse_dc_gain() ** 2 if cfg["gyro_compensation"] else 1.0
+        r_w = cfg["gyro_noise_density"] / cfg["nominal_dt_s"] * gain
+        self._scalar_update(-self.w_prev, r_w, "rest_rate", None)
+        r_v = cfg["rest_velocity_sigma_mps"] ** 2
+        for axis in (VX, VY):
+            H[0, :] = 0.0
+            H[0, axis] = 1.0
+            self._scalar_update(-(self.vx if axis == VX else self.vy), r_v, "rest_velocity", None)
 
     def _heading_update(self, z: float, r: float, label: str, gate) -> None:
         H = self._H
