@@ -286,9 +286,7 @@ class RateServo:
         self.vx_band = vx_band
         self.side = 0.0
 
-    def force(self, s: State, om_ref: float, forward: bool = False) -> tuple[float, float]:
-        """The force for the reference ``om_ref``; ``forward``: every lateral request is served forward (as
-        beyond ``f_rev_lat``), whatever F_X the P_X servo asks."""
+    def force(self, s: State, om_ref: float) -> tuple[float, float]:
         p = self.p
         fy = p.J * self.k_omega * (s.omega - om_ref) / p.d
         Px, Py, Pi = s.momenta(p)
@@ -296,7 +294,7 @@ class RateServo:
         lim = p.m * self.v_dump_max
         px_ref = max(-lim, min(lim, self.gamma * c * Pi / p.J))
         fx = -self.k1 * band_excess(Px - px_ref, p.m * self.vx_band) / p.m - Py * Pi / p.J
-        fx, fy = cone_force(fx, fy, self.cone, 0.0 if forward else self.f_rev_lat, self.side, self.side_h)
+        fx, fy = cone_force(fx, fy, self.cone, self.f_rev_lat, self.side, self.side_h)
         f = math.hypot(fx, fy)
         if self.f_max > 0 and f > self.f_max:
             fx, fy = fx * self.f_max / f, fy * self.f_max / f
@@ -317,10 +315,12 @@ class FastHeadingLaw(PhaseLaw):
     * F_X servos P_X to γ c Ω (the smooth law's sculling of c = Π + d P_Y, eq. 2.10) with the gyroscopic term
       cancelled, and the request is then put on the edge of the forward cone when the torque needs it
       (:func:`cone_force`, ``cone_deg`` ≈ 23°, the rudder's reach through eq. 4.3): the torque asked is given;
-    * ``forward_deg`` > 0: while |θ̂| is beyond it every torque is asked with the fan forward (no reversal in
-      the turn: a reversal and the ESC's brake leave no force for 0.3-0.5 s, section 4.2.1);
     * ``omega_tau_s`` > 0: the Ω the law acts on is the estimate's low-passed with that time constant
-      (:class:`FirstOrderLowPass`; 0, the default, is the estimate itself).
+      (:class:`FirstOrderLowPass`; 0, the default, is the estimate itself);
+    * the hold's settings, ``omega_tau_s`` and ``k_omega_hold`` (the rate servo's gain, default ``k_omega``),
+      weigh in by :meth:`hold_weight`: fully within ``hold_deg`` of the target, not beyond twice that, linearly
+      between (everywhere with ``hold_deg`` 0) — the turn keeps the stiff, unfiltered rate servo its braking
+      needs, the hold answers the estimate's noise less.  No mode: the weight is continuous in the error.
     ``mode`` is always "track"; ``inside`` tells whether |θ̂| ≤ δ.
     """
 
@@ -330,13 +330,15 @@ class FastHeadingLaw(PhaseLaw):
     def __init__(self, vehicle, heading: float, tolerance_deg: float, k: float, omega: float, alpha: float,
                  k_omega: float, k1: float, gamma: float, v_dump_max: float, f_max: float, cone_deg: float,
                  f_rev_lat: float, latch_deg: float, side_hysteresis_N: float, omega_tau_s: float = 0.0,
-                 vx_band: float = 0.0, forward_deg: float = 0.0) -> None:
+                 vx_band: float = 0.0, hold_deg: float = 0.0,
+                 k_omega_hold: float | None = None) -> None:
         super().__init__(vehicle)
         self.heading = heading
         self.delta = math.radians(tolerance_deg)
         self.k, self.omega, self.alpha, self.k_omega = k, omega, alpha, k_omega
         self.omega_lp = FirstOrderLowPass(omega_tau_s)
-        self.forward = math.radians(forward_deg) if forward_deg > 0 else math.inf
+        self.hold = math.radians(hold_deg)
+        self.k_omega_hold = k_omega if k_omega_hold is None else k_omega_hold
         self.latch = math.radians(latch_deg)
         self.servo = RateServo(self.p, k_omega, k1, gamma, v_dump_max, f_max, cone_deg, f_rev_lat,
                                side_hysteresis_N, vx_band)
@@ -358,10 +360,20 @@ class FastHeadingLaw(PhaseLaw):
         self._err = err
         self.inside = abs(wrap_pi(err)) <= self.delta
         om_ref = braking_rate_reference(err, self.k, self.alpha, self.omega)
-        fx, fy = self.servo.force(s, om_ref, forward=abs(err) > self.forward)
+        fx, fy = self.servo.force(s, om_ref)
         return fx, fy
 
+    def hold_weight(self, err: float) -> float:
+        """How much of the hold's settings apply at the error ``err`` (rad): 1 within ``hold_deg``, 0 beyond
+        twice that, linear between (1 everywhere with ``hold_deg`` 0)."""
+        if self.hold <= 0.0:
+            return 1.0
+        return min(1.0, max(0.0, 2.0 - abs(err) / self.hold))
+
     def step(self, t: float, s: State) -> ControlOutput:
+        w = self.hold_weight(wrap_pi(s.theta - self.heading))
         if self.omega_lp.tau > 0.0:
-            s = replace(s, omega=self.omega_lp.update(t, s.omega))
+            om = self.omega_lp.update(t, s.omega)
+            s = replace(s, omega=s.omega + w * (om - s.omega))
+        self.servo.k_omega = self.k_omega + w * (self.k_omega_hold - self.k_omega)
         return self.out(*self.force(s))
