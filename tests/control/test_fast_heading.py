@@ -102,3 +102,60 @@ def test_ideal_twin_turns_180_degrees_faster_than_the_smooth_law(vehicle):
     assert e_fast < 0.05
     # the bound of the issue: 180 deg in no less than ~2.1 s with the actuators' angular acceleration
     assert t_fast > 2.0
+
+
+def test_first_order_low_pass_is_the_exact_step_response():
+    from groundstation.control.heading import FirstOrderLowPass
+
+    tau, dt = 0.06, 0.02
+    lp = FirstOrderLowPass(tau)
+    assert lp.update(0.0, 0.0) == 0.0                 # the first call returns its input
+    for i in range(1, 20):                             # a unit step from t = 0: 1 - exp(-t/tau)
+        assert lp.update(i * dt, 1.0) == pytest.approx(1.0 - math.exp(-i * dt / tau), rel=1e-12)
+    off = FirstOrderLowPass(0.0)
+    assert [off.update(t, u) for t, u in ((0.0, 1.0), (0.02, -3.0))] == [1.0, -3.0]
+
+
+def test_band_excess_and_hold_weight(params):
+    from groundstation.control.heading import band_excess
+
+    assert [band_excess(x, 0.1) for x in (-0.3, -0.1, 0.0, 0.05, 0.25)] == pytest.approx([-0.2, 0, 0, 0, 0.15])
+    assert band_excess(0.2, 0.0) == 0.2
+    law = make_law("heading", {"heading": 1.0, "variant": "fast", "hold_deg": 2.0}, params)
+    w = [law.hold_weight(math.radians(d)) for d in (0.0, -2.0, 3.0, -4.0, 10.0)]
+    assert w == pytest.approx([1.0, 1.0, 0.5, 0.0, 0.0])
+    assert make_law("heading", {"heading": 1.0, "variant": "fast"}, params).hold_weight(3.0) == 1.0
+
+
+def test_hold_settings_default_off(vehicle):
+    """The hold's parameters are off by default: the fast law's force is the same with them given as off."""
+    q = validate_law_params("heading", {"heading": 1.0, "variant": "fast"}, vehicle)
+    assert q["omega_tau_s"] == 0.0 and q["vx_band"] == 0.0 and q["hold_deg"] == 0.0 and q.get("k_omega_hold") is None
+    a = make_law("heading", {"heading": 1.0, "variant": "fast"}, vehicle)
+    b = make_law("heading", {"heading": 1.0, "variant": "fast", "omega_tau_s": 0.0, "vx_band": 0.0,
+                             "hold_deg": 0.0, "k_omega_hold": 6.0}, vehicle)
+    for i, s in enumerate((State(theta=0.3, omega=0.2, vx=0.05), State(theta=0.9, omega=-0.4, vy=0.02))):
+        assert a.step(0.02 * i, s).fx == b.step(0.02 * i, s).fx
+
+
+def test_turn_fast_meets_the_turn_goal_on_tuning_seeds_and_the_rest_alignment_is_why():
+    """Lockstep through the sweep engine (the runs of benchmarks/bench_control.py): missions/turn_fast.toml on
+    two tuning seeds, one per link (thesis-sim seed 12; f2m-f2m-22k with delay compensation, seed 15, goal
+    1.5x), meets the whole turn goal; the same runs without the EKF's rest alignment (rest_s 0) have an
+    estimate at least 1.5x worse over the hold."""
+    from groundstation.sweep.engine import study_figures
+    from groundstation.sweep.figures import SLOW_LINK_FACTOR, TURN_GOAL
+
+    base = {"fidelity": "real", "delay_compensation": True, "duration": 14.8}
+    runs = {("thesis-sim", 12): 1.0, ("f2m-f2m-22k", 15): SLOW_LINK_FACTOR}
+    jobs = []
+    for (prof, seed) in runs:
+        jobs.append(((prof, seed, "shipped"), "turn_fast", {**base, "link_profile": prof}, seed))
+        jobs.append(((prof, seed, "no_rest"), "turn_fast", {**base, "link_profile": prof,
+                                                             "control.ins.rest_s": 0.0}, seed))
+    figs = study_figures(jobs, "control_goals", 2)
+    for (prof, seed), f in runs.items():
+        got = figs[(prof, seed, "shipped")]
+        for key, limit in TURN_GOAL.items():
+            assert got[key] <= limit * f, (prof, seed, key, got[key])
+        assert figs[(prof, seed, "no_rest")]["est_rms_deg"] >= 1.5 * got["est_rms_deg"]
