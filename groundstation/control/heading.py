@@ -363,15 +363,18 @@ class FastHeadingLaw(PhaseLaw):
         fx, fy = self.servo.force(s, om_ref)
         return fx, fy
 
-    def hold_weight(self, err: float) -> float:
-        """How much of the hold's settings apply at the error ``err`` (rad): 1 within ``hold_deg``, 0 beyond
-        twice that, linear between (1 everywhere with ``hold_deg`` 0)."""
+    def hold_weight(self, err: float, omega: float = 0.0) -> float:
+        """How much of the hold's settings apply at the error ``err`` (rad) and rate ``omega`` (rad/s): 1 while
+        both are within ``hold_deg`` and the rate k·hold_deg the linear reference asks there, 0 when either is
+        beyond twice that, linear between (1 everywhere with ``hold_deg`` 0).  The rate keeps an arrival
+        that still has to brake on the stiff servo."""
         if self.hold <= 0.0:
             return 1.0
-        return min(1.0, max(0.0, 2.0 - abs(err) / self.hold))
+        x = max(abs(err) / self.hold, abs(omega) / (self.k * self.hold))
+        return min(1.0, max(0.0, 2.0 - x))
 
     def step(self, t: float, s: State) -> ControlOutput:
-        w = self.hold_weight(wrap_pi(s.theta - self.heading))
+        w = self.hold_weight(wrap_pi(s.theta - self.heading), s.omega)
         if self.omega_lp.tau > 0.0:
             om = self.omega_lp.update(t, s.omega)
             s = replace(s, omega=s.omega + w * (om - s.omega))

@@ -124,6 +124,10 @@ def test_band_excess_and_hold_weight(params):
     law = make_law("heading", {"heading": 1.0, "variant": "fast", "hold_deg": 2.0}, params)
     w = [law.hold_weight(math.radians(d)) for d in (0.0, -2.0, 3.0, -4.0, 10.0)]
     assert w == pytest.approx([1.0, 1.0, 0.5, 0.0, 0.0])
+    # the rate counts as the error does, against k * hold_deg (k 3, the default): 1.5x that -> 0.5, 2x -> 0
+    r = 3.0 * math.radians(2.0)
+    assert [law.hold_weight(0.0, om) for om in (0.5 * r, -1.5 * r, 2.0 * r)] == pytest.approx([1.0, 0.5, 0.0])
+    assert law.hold_weight(math.radians(3.0), 0.5 * r) == pytest.approx(0.5)
     assert make_law("heading", {"heading": 1.0, "variant": "fast"}, params).hold_weight(3.0) == 1.0
 
 
