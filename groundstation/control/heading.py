@@ -318,9 +318,10 @@ class FastHeadingLaw(PhaseLaw):
     * ``omega_tau_s`` > 0: the Ω the law acts on is the estimate's low-passed with that time constant
       (:class:`FirstOrderLowPass`; 0, the default, is the estimate itself);
     * the hold's settings, ``omega_tau_s`` and ``k_omega_hold`` (the rate servo's gain, default ``k_omega``),
-      weigh in by :meth:`hold_weight`: fully within ``hold_deg`` of the target, not beyond twice that, linearly
-      between (everywhere with ``hold_deg`` 0) — the turn keeps the stiff, unfiltered rate servo its braking
-      needs, the hold answers the estimate's noise less.  No mode: the weight is continuous in the error.
+      weigh in by :meth:`hold_weight`: fully within ``hold_deg`` of the target (and below the rate k·hold_deg),
+      not beyond twice that, linearly between (everywhere with ``hold_deg`` 0) — the turn and its braking keep
+      the stiff, unfiltered rate servo, the hold answers the estimate's noise less.  No mode: the weight is
+      continuous in the state.
     ``mode`` is always "track"; ``inside`` tells whether |θ̂| ≤ δ.
     """
 
