@@ -125,6 +125,14 @@ _FAST = (
     Param("alpha", "pos", 1.5, "rad/s²", "deceleration of the braking curve"),
     Param("latch_deg", "nonneg", 30.0, "deg", "the error is re-wrapped only beyond 180° + this"),
     Param("f_max", "nonneg", 2.0, "N", "|F| clipped to this (0: no clip)"),
+    Param("omega_tau_s", "nonneg", 0.0, "s", "the law acts on Ω low-passed with this time constant",
+          default_doc="0 (off)"),
+    Param("vx_band", "nonneg", 0.0, "m/s", "the P_X servo leaves |V_X − γcΩ/m| up to this alone (the fan keeps "
+          "its side)", default_doc="0 (off)"),
+    Param("hold_deg", "nonneg", 0.0, "deg", "`omega_tau_s` and `k_omega_hold` apply fully within this |θ̂| (and "
+          "|Ω| < k × it), not beyond twice it", default_doc="0: everywhere"),
+    Param("k_omega_hold", "pos", None, "1/s", "the rate servo's gain near the target (`hold_deg`)",
+          default_doc="`k_omega`"),
 ) + _rate_servo("k1", 6.0, 6.0, 10.0, 0.5, 0.1)
 
 
