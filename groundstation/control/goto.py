@@ -48,8 +48,9 @@ class _SmoothTurn:
     OMEGA_STILL = 0.05      # rad/s: |Ω| (low-passed) below which the turn counts as stopped
     TAU_S = 0.25            # s: time constant of that low-pass (the INS's Ω is noisy, σ ≈ 0.04 rad/s)
 
-    def __init__(self, p, heading, tol_rad, gains):
+    def __init__(self, p, heading, tol_rad, gains, omega_still: float | None = None):
         self.p, self.heading, self.delta, self.gains = p, heading, tol_rad, gains
+        self.omega_still = self.OMEGA_STILL if omega_still is None else omega_still
         self.mode = "turn"
         self._t = None
         self._om = 0.0
@@ -64,7 +65,7 @@ class _SmoothTurn:
             a = min(1.0, max(0.0, t - self._t) / self.TAU_S)
             self._om += a * (s.omega - self._om)
         self._t = t
-        still = abs(self._om) < self.OMEGA_STILL
+        still = abs(self._om) < self.omega_still
         self.mode = "stop" if abs(self.error(s)) <= self.delta and still else "turn"
         fx, fy = smooth_heading_force(s, self.p, self.heading, **self.gains)
         return ControlOutput(fx, fy, LawId.HEADING, self.mode)
@@ -87,14 +88,18 @@ class GotoLaw(PhaseLaw):
 
     def __init__(self, vehicle, waypoints, variant: str, tolerance_m: float, tolerance_deg: float, speed: float,
                  omega: float, k1: float, k2: float, smooth: dict, align_miss: float | None = None,
-                 approach_k: float = 0.4, pass_m: float | None = None, stop_vx: float | None = None) -> None:
+                 approach_k: float = 0.4, pass_m: float | None = None, stop_vx: float | None = None,
+                 align_omega: float | None = None, align_settle_s: float | None = None) -> None:
         """``smooth``: the smooth heading law's parameters (its spec's defaults), the direct variant's turn
         and hold, flown at this law's ``omega``; ``k1``, ``k2``: law 2.16's gains for the hold and the
         six-step variant's turns; ``align_miss``: see :meth:`_align_tolerance` (None: the alignment
         always to ``tolerance_deg``); ``approach_k`` (1/s): the move's speed reference near the aim,
         min(speed, approach_k × distance); ``pass_m``: see :meth:`_passed` (None: off); ``stop_vx`` (m/s): the
         stop before a turn ends once |V_X| is below it (None: once V of eq. 2.14 is below that of
-        ``V_SETTLED``) — the turn that follows takes the rest of Ω and V_Y."""
+        ``V_SETTLED``) — the turn that follows takes the rest of Ω and V_Y; ``align_omega`` (rad/s),
+        ``align_settle_s`` (s): the alignment turn (direct variant) counts as stopped below this low-passed |Ω|
+        (None: _SmoothTurn.OMEGA_STILL) and as done after this long inside its tolerance (None: SETTLE_S) — the
+        move that follows steers, so it need not wait for the turn's last creep in the allocator's dead zone."""
         super().__init__(vehicle)
         self.waypoints = [list(map(float, w)) for w in waypoints]
         self.variant = variant
@@ -104,6 +109,9 @@ class GotoLaw(PhaseLaw):
         self.k1_move, self.k_steer = self.K1_MOVE, self.K_STEER
         self.align_miss = align_miss
         self.approach_k, self.pass_m, self.stop_vx = approach_k, pass_m, stop_vx
+        self.align_omega = align_omega
+        self.align_settle_s = self.SETTLE_S if align_settle_s is None else align_settle_s
+        self._settle_s = self.SETTLE_S    # of the current turn
         self.closest = math.inf           # the estimate's closest approach to the current waypoint (pass_m)
         self.idx = 0
         self.t_mode = 0.0
@@ -160,11 +168,12 @@ class GotoLaw(PhaseLaw):
         else:
             self._start_leg(t, s)
 
-    def _turn_law(self, heading):
+    def _turn_law(self, heading, align: bool = False):
+        self._settle_s = self.align_settle_s if align and self.variant == "direct" else self.SETTLE_S
         if self.variant == "six_step":
             return HybridHeadingLaw(self.p, heading, math.degrees(self.tol_h), "bang_bang", omega=self.omega,
                                     k1=self.k1, k2=self.k2)
-        return _SmoothTurn(self.p, heading, self.tol_h, self.smooth)
+        return _SmoothTurn(self.p, heading, self.tol_h, self.smooth, self.align_omega if align else None)
 
     def _aim(self, s: State, theta_now: float):
         """Where to stop before the final turn: the target, less the turn's slide (direct variant)."""
@@ -218,7 +227,7 @@ class GotoLaw(PhaseLaw):
     def _settled_turn(self, t, s) -> bool:
         if self.sub.mode == "stop" and abs(self.sub.error(s)) <= self.sub.delta:
             self.t_in = t if self.t_in is None else self.t_in
-            return t - self.t_in >= self.SETTLE_S
+            return t - self.t_in >= self._settle_s
         self.t_in = None
         return False
 
@@ -249,7 +258,7 @@ class GotoLaw(PhaseLaw):
                     if math.hypot(ax - s.x, ay - s.y) <= 0.5 * self.tol:
                         self._go("point", t)
                         continue
-                    self.sub = self._turn_law(self._align_heading(s))
+                    self.sub = self._turn_law(self._align_heading(s), align=True)
                     if self.variant == "direct" and self.align_miss is not None:
                         self.sub.delta = self._align_tolerance(s)
                 if self._settled_turn(t, s):

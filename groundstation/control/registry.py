@@ -189,6 +189,10 @@ LAWS = (
              Param("stop_vx", "pos", None, "m/s", "the stop before a turn ends once the speed along X is "
                    "below this",
                    default_doc="off: V below that of 0.02 m/s"),
+             Param("align_omega", "pos", None, "rad/s", "direct: the alignment turn counts as stopped below this "
+                   "low-passed |Ω|", default_doc="0.05"),
+             Param("align_settle_s", "nonneg", None, "s", "direct: … and as done after this long inside its "
+                   "tolerance", default_doc="0.5"),
              _gain("k1", 1.0, "F_X gain of law 2.16 (hold, six_step turns)"),
              _gain("k2", 2.5, "F_Y gain of law 2.16")),
             (LawId.GOTO,), _goto),
@@ -215,7 +219,9 @@ LAWS = (
              Param("tau_s", "pos", 0.5, "s", "low-pass of Ω, V, c for the mode tests"),
             ) + _rate_servo("k1_servo", 4.0, 6.0, 30.0, 0.1, 0.3) + (
              Param("omega_rest", "pos", 0.02, "rad/s", "terminal → rest below this |Ω|"),
-             Param("v_rest", "pos", 0.008, "m/s", "… and this |V_X|, |V_Y|")),
+             Param("v_rest", "pos", 0.008, "m/s", "… and this |V_X|, |V_Y|"),
+             Param("rest_check_s", "pos", None, "s", "rest → terminal also when the mean estimate over a window of "
+                   "this is above those", default_doc="off")),
             (LawId.ZERO_VELOCITY,), StopLaw),
 )
 LAW_NAMES = tuple(s.name for s in LAWS)
