@@ -102,3 +102,38 @@ def test_approach_k_sets_the_speed_near_the_aim(vehicle, approach_k, v):
     out = law.step(0.02, State(x=0.7))
     assert law.mode == "move"
     assert out.fx == pytest.approx(GotoLaw.K1_MOVE * v, rel=1e-9)
+
+
+# -- issue 18, third round: the alignment turn's end (align_omega, align_settle_s) ----------------------------
+def _aligned(vehicle, q, omega, steps):
+    """A goto law aligned on its aim (waypoint 1 m ahead, heading 0), turning at a constant ``omega`` (rad/s)
+    for ``steps`` controller steps: the mode it is in after each."""
+    law = make_law("goto", dict({"waypoints": [[1.0, 0.0], [1.0, 1.0]]}, **q), vehicle)
+    modes = []
+    for i in range(1, steps + 1):
+        law.step(0.02 * i, State(omega=omega))
+        modes.append(law.mode)
+    return law, modes
+
+
+def test_align_omega_ends_the_alignment_turn_on_a_slow_creep(vehicle):
+    """Inside the tolerance and creeping at 0.1 rad/s (the smooth turn's creep in the dead zone): the default
+    turn waits for |Ω| < 0.05 rad/s, with align_omega 0.2 the move starts once the low-passed Ω (τ 0.25 s,
+    from 0.1 at the first step: it stays 0.1) has been inside the tolerance for SETTLE_S."""
+    law, modes = _aligned(vehicle, {}, 0.1, 100)
+    assert set(modes) == {"align"}
+    law, modes = _aligned(vehicle, {"align_omega": 0.2}, 0.1, 100)
+    first = modes.index("move")
+    assert 0.02 * first == pytest.approx(GotoLaw.SETTLE_S, abs=0.021)   # SETTLE_S after the first step (± 1 step)
+    assert law.sub is None                           # the move has no turn primitive
+
+
+def test_align_settle_s_and_the_point_turn(vehicle):
+    law, modes = _aligned(vehicle, {"align_omega": 0.2, "align_settle_s": 0.0}, 0.1, 3)
+    assert modes[:2] == ["align", "move"]            # at the first step after the turn's first (stopped) step
+    # the turn at a waypoint's heading keeps the default stillness threshold and settle time
+    law = make_law("goto", {"waypoints": [[0.0, 0.0, 1.0]], "align_omega": 0.2, "align_settle_s": 0.0}, vehicle)
+    law._go("point", 0.0)
+    law.step(0.02, State())
+    assert law.mode == "point" and law.sub.omega_still == _SmoothTurn.OMEGA_STILL
+    assert law._settle_s == GotoLaw.SETTLE_S
