@@ -219,9 +219,7 @@ LAWS = (
              Param("tau_s", "pos", 0.5, "s", "low-pass of Ω, V, c for the mode tests"),
             ) + _rate_servo("k1_servo", 4.0, 6.0, 30.0, 0.1, 0.3) + (
              Param("omega_rest", "pos", 0.02, "rad/s", "terminal → rest below this |Ω|"),
-             Param("v_rest", "pos", 0.008, "m/s", "… and this |V_X|, |V_Y|"),
-             Param("rest_check_s", "pos", None, "s", "rest → terminal also when the mean estimate over a window of "
-                   "this is above those", default_doc="off")),
+             Param("v_rest", "pos", 0.008, "m/s", "… and this |V_X|, |V_Y|")),
             (LawId.ZERO_VELOCITY,), StopLaw),
 )
 LAW_NAMES = tuple(s.name for s in LAWS)

@@ -21,11 +21,7 @@ Modes:
   fan's side is kept with a hysteresis (a reversal gives no force for 0.25 s or more);
 * ``"rest"`` — entered from "terminal" when the low-passed |Ω| < ``omega_rest``, |V_X|, |V_Y| < ``v_rest`` and
   |c| ≤ ``c_tol``: no force at all (frictionless, the state then stays what it is; at real fidelity the law would
-  otherwise answer the INS's noise, σ_Ω ≈ 0.04 rad/s, with torques), back to "terminal" above twice those, or
-  (``rest_check_s`` given) when the *mean* estimate over a window of ``rest_check_s`` in rest is above them once:
-  at rest the true state is constant, so the window's mean is a far better figure than the low-pass, whose lag
-  lets a decaying oscillation of Ω enter rest as its low-passed value passes zero with the true |Ω| still
-  0.03-0.04 rad/s (measured, stop_terminal seed 11 on thesis-sim), a rate twice the threshold would never see.
+  otherwise answer the INS's noise, σ_Ω ≈ 0.04 rad/s, with torques), back to "terminal" above twice those.
 
 c and Ω are low-passed (``tau_s``) for the mode tests: the INS's σ_Ω ≈ 0.04 rad/s alone is σ_c ≈ 0.004.
 """
@@ -51,15 +47,14 @@ class StopLaw(PhaseLaw):
     def __init__(self, vehicle, k1: float, k2: float, omega_terminal: float, vx_terminal: float,
                  omega_scull: float, c_full: float, c_tol: float, tau_s: float, k_omega: float, k1_servo: float,
                  gamma: float, v_dump_max: float, cone_deg: float, f_rev_lat: float, side_hysteresis_N: float,
-                 omega_rest: float, v_rest: float, rest_check_s: float | None = None) -> None:
+                 omega_rest: float, v_rest: float) -> None:
         super().__init__(vehicle)
         self.k1, self.k2 = k1, k2
         self.omega_terminal, self.vx_terminal = omega_terminal, vx_terminal
         self.omega_scull, self.c_full, self.c_tol, self.tau_s = omega_scull, c_full, c_tol, tau_s
         self.servo = RateServo(self.p, k_omega, k1_servo, gamma, v_dump_max, self.F_MAX, cone_deg, f_rev_lat,
                                side_hysteresis_N)
-        self.omega_rest, self.v_rest, self.rest_check_s = omega_rest, v_rest, rest_check_s
-        self._win = None         # rest: (t0, n, Σω, Σvx, Σvy) of the current check window
+        self.omega_rest, self.v_rest = omega_rest, v_rest
         self.mode = "brake"
         self._lp = None          # (t, omega, vx, vy, c) low-passed
 
@@ -80,21 +75,6 @@ class StopLaw(PhaseLaw):
             return 0.0
         return math.copysign(self.omega_scull * min(1.0, math.sqrt(abs(c) / self.c_full)), c)
 
-    def _window_moving(self, t: float, s: State) -> bool:
-        """``rest_check_s`` given, in rest: whether the mean estimate over the window that ends now (one every
-        ``rest_check_s``) is above ``omega_rest`` or ``v_rest``."""
-        if self.rest_check_s is None:
-            return False
-        if self._win is None:
-            self._win = (t, 0, 0.0, 0.0, 0.0)
-        t0, n, so, sx, sy = self._win
-        n, so, sx, sy = n + 1, so + s.omega, sx + s.vx, sy + s.vy
-        if t - t0 < self.rest_check_s:
-            self._win = (t0, n, so, sx, sy)
-            return False
-        self._win = None
-        return abs(so / n) > self.omega_rest or max(abs(sx / n), abs(sy / n)) > self.v_rest
-
     def step(self, t: float, s: State) -> ControlOutput:
         om, vx, vy, c = self._lowpass(t, s)
         if self.mode == "brake" and abs(om) < self.omega_terminal and abs(vx) < self.vx_terminal:
@@ -102,10 +82,8 @@ class StopLaw(PhaseLaw):
         still = max(abs(om) / self.omega_rest, abs(vx) / self.v_rest, abs(vy) / self.v_rest)
         if self.mode == "terminal" and still < 1.0 and abs(c) <= self.c_tol:
             self._set_mode("rest")
-        elif self.mode == "rest" and (still > 2.0 or abs(c) > 2.0 * self.c_tol or self._window_moving(t, s)):
+        elif self.mode == "rest" and (still > 2.0 or abs(c) > 2.0 * self.c_tol):
             self._set_mode("terminal")
-        if self.mode != "rest":
-            self._win = None
         if self.mode == "rest":
             return self.out(0.0, 0.0)
         if self.mode == "brake":

@@ -67,39 +67,3 @@ def test_registry_stop(vehicle):
     with pytest.raises(LawParamError) as e:
         validate_law_params("stop", {"k1": True}, vehicle)
     assert e.value.field == "k1"
-
-
-def _at_rest(law, t=0.0):
-    for _ in range(200):                                  # 4 s at rest: terminal, then rest
-        t += 0.02
-        law.step(t, State())
-    assert law.mode == "rest"
-    return t
-
-
-def test_rest_check_leaves_a_rest_entered_with_a_residual_rate(params):
-    """At rest with a true |Ω| of 0.03 rad/s (between omega_rest 0.02 and twice it) under a ±0.04 rad/s
-    alternating estimate noise: the low-passed |Ω| settles near 0.03 < 2 × 0.02, so the default rest keeps it
-    for good; with rest_check_s 1.0 the mean over the first window wholly after the change (0.03 ± 0.04/50: the
-    noise cancels but for one step) is above 0.02 and the law goes back to terminal within two windows."""
-    for check, left in ((None, False), (1.0, True)):
-        law = make_law("stop", {} if check is None else {"rest_check_s": check}, params)
-        t = _at_rest(law)
-        modes = []
-        for i in range(150):
-            t += 0.02
-            modes.append(law.step(t, State(omega=0.03 + (0.04 if i % 2 else -0.04))).mode)
-        if left:
-            first = modes.index("terminal")
-            assert 1.0 <= 0.02 * (first + 1) <= 2.0 + 0.03 and law.switches == 3
-        else:
-            assert set(modes) == {"rest"}
-
-
-def test_rest_check_keeps_a_true_rest(params):
-    """A true rest under the same noise (mean 0 over each window): no window is above the thresholds."""
-    law = make_law("stop", {"rest_check_s": 1.0}, params)
-    t = _at_rest(law)
-    for i in range(300):
-        t += 0.02
-        assert law.step(t, State(omega=0.04 if i % 2 else -0.04, vx=0.004 if i % 2 else -0.004)).mode == "rest"
