@@ -197,6 +197,10 @@ LAWS = (
              Param("stop_vx", "pos", None, "m/s", "the stop before a turn ends once the speed along X is "
                    "below this",
                    default_doc="off: V below that of 0.02 m/s"),
+             Param("align_omega", "pos", None, "rad/s", "direct: the alignment turn counts as stopped below this "
+                   "low-passed |Ω|", default_doc="0.05"),
+             Param("align_settle_s", "nonneg", None, "s", "direct: … and as done after this long inside its "
+                   "tolerance", default_doc="0.5"),
              _gain("k1", 1.0, "F_X gain of law 2.16 (hold, six_step turns)"),
              _gain("k2", 2.5, "F_Y gain of law 2.16")),
             (LawId.GOTO,), _goto),
