@@ -230,11 +230,11 @@ def _run_one(mission, out: Path, opts: RunOptions, plotter=None) -> Outcome:
                f"link {mission.link_profile or 'none'}, delay compensation {'on' if dc else 'off'}"
                f"{', realtime' if opts.realtime else ''}")
     wall0 = time.perf_counter()
-    ideal_rows = simulate_ideal_rows(mission)
+    live = bool(opts.realtime or opts.link_url)
+    ideal_rows = simulate_ideal_rows(mission, memo=not live)
     result = None
     tlog_path = out / "telemetry.tlog"
     trace_path = out / "trace.csv"
-    live = bool(opts.realtime or opts.link_url)
     files = opts.files or live          # a run on a link always keeps its tlog and trace
     if mission.fidelity == "ideal" and not live:
         rows = ideal_rows
@@ -328,14 +328,16 @@ def _verdict_line(sup: dict) -> str:
     return "mission completed degraded: " + ", ".join(parts)
 
 
-def simulate_ideal_rows(mission) -> list[dict]:
+def simulate_ideal_rows(mission, *, memo: bool = True) -> list[dict]:
     """The ideal twin (thesis section 6.1.1): the mission's laws closed around eq. 2.11, no sensors, link or
     actuators; as trace rows with the phase's law name in ``law``.
 
     It depends on the phases, the initial state, the ground station's vehicle and the duration, not on the
     seed, link or fidelity: a process that flies the same mission again (a sweep's worker going through the
     seeds of one grid point) takes the rows of the last few twins it computed (:data:`IDEAL_MEMO_SIZE`), as
-    copies."""
+    copies.  ``memo=False`` (a realtime run, which may last hours) neither takes nor keeps them."""
+    if not memo:
+        return _ideal_rows(mission)
     key = _ideal_key(mission)
     hit = _IDEAL_MEMO.pop(key, None)
     if hit is None:

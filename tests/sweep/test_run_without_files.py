@@ -59,6 +59,14 @@ def test_the_ideal_twin_is_computed_once_per_mission_and_handed_out_as_copies(mo
     assert rows_c[-1]["vx"] != rows_a[-1]["vx"] or rows_c[-1]["omega"] != rows_b[-1]["omega"]
 
 
+def test_a_realtime_run_neither_takes_nor_keeps_a_twin(monkeypatch):
+    monkeypatch.setattr(driver, "_IDEAL_MEMO", {})
+    m = _short("zero_velocity", 1.0)
+    rows = simulate_ideal_rows(m, memo=False)
+    assert driver._IDEAL_MEMO == {}
+    assert rows == simulate_ideal_rows(m) and len(driver._IDEAL_MEMO) == 1
+
+
 def test_the_memo_keeps_only_the_last_few_twins(monkeypatch):
     monkeypatch.setattr(driver, "_IDEAL_MEMO", {})
     for d in range(driver.IDEAL_MEMO_SIZE + 2):
