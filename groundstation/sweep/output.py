@@ -185,12 +185,12 @@ def plot(path: Path, table: list[dict], axes, metrics: list[tuple], title: str) 
     xs = list(first.labels) if first is not None else [0]
     numeric = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in xs)
     fig, axs = plt.subplots(len(metrics), 1, figsize=(7, 2.6 * len(metrics)), squeeze=False)
-    groups: dict = {}
+    groups: dict = {}        # the other axes' values (as text: a value may be a list) -> (their labels, entries)
     for e in table:
         rest = tuple((a.name, e["labels"][a.name]) for a in axes[1:])
-        groups.setdefault(rest, []).append(e)
+        groups.setdefault(repr(rest), (rest, []))[1].append(e)
     for ax, (key, _rule) in zip(axs[:, 0], metrics):
-        for rest, es in groups.items():
+        for rest, es in groups.values():
             pos = [xs.index(e["labels"][first.name]) if first is not None else 0 for e in es]
             x = [xs[i] for i in pos] if numeric else pos
             med = [_finite(e["stats"][key][0]) for e in es]

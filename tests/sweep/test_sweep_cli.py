@@ -53,3 +53,20 @@ def test_unreachable_cluster_is_one_line_exit_1(tmp_path):
     assert f"127.0.0.1:{port}" in line and "cannot reach" in line, line
     assert time.monotonic() - t0 < 60
     assert not out.exists()
+
+
+def test_an_axis_of_lists_is_tabled_and_plotted(tmp_path):
+    """A sweep definition may give a parameter whose values are lists (an INS noise pair here): the table names
+    each list, the plot draws one line per list (it once failed on grouping by an unhashable value)."""
+    m = short_missions(tmp_path / "m")["zv_short"]
+    spec = tmp_path / "lists.toml"
+    spec.write_text(f'name = "lists"\nmission = "{m.as_posix()}"\nseeds = "1"\n\n[set]\n'
+                    'k1 = [1.0, 2.0]\n"control.ins.Q1" = [[1e-6, 1e-9], [4e-6, 1e-9]]\n')
+    out = tmp_path / "out"
+    r = hover_gs(["sweep", str(spec), "--workers", "1", "--out", str(out), "--quiet"], tmp_path, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "Traceback" not in r.stderr
+    table = (out / "sweep.md").read_text()
+    assert "[1e-06, 1e-09]" in table and "[4e-06, 1e-09]" in table, table
+    assert (out / "sweep.png").stat().st_size > 1000
+    assert len((out / "sweep.csv").read_text().splitlines()) == 1 + 4      # header + 2 x 2 points, one seed
