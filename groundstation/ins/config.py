@@ -6,6 +6,7 @@ noise parameters adjustable on-the-fly).
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 from ..errors import UserError
@@ -91,6 +92,62 @@ DEFAULTS: dict = {
 
 KIND_DEFAULTS = {"thesis": {"gyro_delay_samples": 0}, "range_ekf": {"gyro_delay_samples": 2}}
 
+# keys whose default is None (or another kind than their values): what a value may be
+_NONE_OR_NUMBER = {"gyro_limit_radps", "cricket_every_s", "R1_cricket", "aid_gate_sigma"}
+_NONE_OR_COUNT = {"gyro_delay_samples"}
+_NONE_OR_PAIR = {"mag_reference"}
+_CHOICES = {"cricket_window", "noise_model", "heading_noise_model", "gyro_heading_noise_gain",
+            "cricket_heading_mode"}       # checked by merged_config against their lists
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _is_count(v, lo: int) -> bool:
+    return isinstance(v, numbers.Integral) and not isinstance(v, bool) and v >= lo
+
+
+def _is_list(v) -> bool:
+    """A list, tuple or array of values (not a string or a table)."""
+    return hasattr(v, "__len__") and hasattr(v, "__iter__") and not isinstance(v, (str, bytes, dict))
+
+
+def value_problem(key: str, value) -> str | None:
+    """What is wrong with ``value`` for the known ``key`` (None: nothing), judged by the kind of its default:
+    a flag, a count, a number >= 0, or a list of numbers >= 0 as long as the default's (the diagonal of Q1,
+    P0_ekf, ...).  Choices are :func:`merged_config`'s to check."""
+    default = DEFAULTS[key]
+    if key in _CHOICES:
+        return None
+    if value is None and (default is None or key in _NONE_OR_NUMBER):
+        return None
+    if key in _NONE_OR_PAIR:
+        if _is_list(value) and len(value) == 2 and all(_is_number(v) for v in value):
+            return None
+        return f"must be a pair of numbers [x, y], got {value!r}"
+    if key in _NONE_OR_COUNT or (isinstance(default, int) and not isinstance(default, bool)):
+        lo = 0 if key in _NONE_OR_COUNT else 1
+        if _is_count(value, lo):
+            return None
+        return f"must be a whole number >= {lo}, got {value!r}"
+    if isinstance(default, bool):
+        return None if isinstance(value, bool) else f"must be true or false, got {value!r}"
+    if key == "cricket_position_units":
+        if _is_list(value) and len(value) and all(_is_count(v, 0) for v in value):
+            return None
+        return f"must be a non-empty list of unit numbers (0, 1, ...), got {value!r}"
+    if isinstance(default, (list, tuple)):
+        n = len(default)
+        if _is_list(value) and len(value) == n and all(_is_number(v) and v >= 0 for v in value):
+            return None
+        return f"must be a list of {n} numbers >= 0, got {value!r}"
+    if key in _NONE_OR_NUMBER or isinstance(default, float):
+        if _is_number(value) and value >= 0:
+            return None
+        return f"must be a number >= 0, got {value!r}"
+    return None
+
 
 def merged_config(config: dict | None, kind: str | None = None) -> dict:
     cfg = dict(DEFAULTS)
@@ -100,6 +157,9 @@ def merged_config(config: dict | None, kind: str | None = None) -> dict:
     for key, value in (config or {}).items():
         if key not in DEFAULTS:
             raise UserError(f"ins config: unknown key {key!r} (known: {', '.join(sorted(DEFAULTS))})")
+        problem = value_problem(key, value)
+        if problem is not None:
+            raise UserError(f"ins config: {key}: {problem}")
         cfg[key] = value
     if cfg["noise_model"] not in ("thesis", "sampled"):
         raise UserError(f"ins config: noise_model must be 'thesis' or 'sampled', got {cfg['noise_model']!r}")

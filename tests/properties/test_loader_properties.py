@@ -14,7 +14,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from strategies import TRIED, edited, inputs
+from strategies import TRIED, VALUES, dumps, edited, inputs
 
 REPO = Path(__file__).resolve().parents[2]
 MISSIONS = sorted((REPO / "missions").glob("*.toml"))
@@ -224,3 +224,52 @@ def test_url_parser_never_raises_anything_else():
     _report("url")
     assert sum(v for k, v in TRIED.items() if k.startswith("url:")) >= 2 * EXAMPLES * 0.9
     assert TRIED["url:hostport:valid"] > 0 and TRIED["url:hostport:error"] > 0
+
+
+# -- groundstation.mission [control.ins]: an estimator setting that loads is one the estimator can run ---------
+from groundstation.ins.config import DEFAULTS as INS_DEFAULTS  # noqa: E402
+def _ins_values():
+    like_defaults = st.sampled_from([v for v in INS_DEFAULTS.values() if v is not None])
+    numbers = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-3, 10**6))
+    return st.one_of(VALUES, like_defaults, numbers, st.lists(numbers, max_size=9),
+                     st.lists(st.integers(-2, 4), max_size=3))
+
+
+@settings(PROP, max_examples=EXAMPLES // 2)       # each builds an estimator and feeds it a second of data
+@given(st.sampled_from(sorted(INS_DEFAULTS)), _ins_values(), st.sampled_from(["thesis", "range_ekf"]))
+def _ins_setting_property(folder, key, value, kind):
+    from groundstation.errors import UserError
+    from groundstation.ins import make_estimator
+    from groundstation.mission import load_mission
+
+    doc = tomllib.loads((REPO / "missions" / "zero_velocity.toml").read_text())
+    doc.setdefault("control", {}).update(estimator=kind, ins={key: value})
+    path = folder / "ins.toml"
+    try:
+        path.write_text(dumps(doc))
+    except (TypeError, ValueError):   # a value the test's writer cannot write
+        return
+    try:
+        m = load_mission(path)
+    except UserError as exc:
+        _one_line(exc)
+        assert "control.ins" in str(exc), str(exc)
+        TRIED["ins:error"] += 1
+        return
+    TRIED["ins:valid"] += 1
+    est = make_estimator(kind, m.vehicle, m.room, m.control["ins"], dict(m.initial))
+    dt = 0.0065536
+    for k in range(160):               # a second of samples at rest, a fix of each unit and ranges on the way
+        est.on_imu(k * dt, (0.0, 0.0, -9.81), (0.0, 0.0, 0.001), (0.2, 0.0, 0.4))
+        if k in (40, 41):
+            est.on_cricket_fix(k - 40, k * dt, 0.1 * (k - 40), 0.0)
+        if k == 80:
+            est.on_cricket_ranges(0, k * dt, [1, 2, 3], [2.0, 2.1, 2.2])
+        est.estimate()
+
+
+def test_an_estimator_setting_that_loads_runs(folder):
+    _ins_setting_property(folder)
+    _report("ins")
+    assert TRIED["ins:valid"] + TRIED["ins:error"] >= EXAMPLES // 2 * 0.8
+    assert TRIED["ins:valid"] > 0 and TRIED["ins:error"] > 0
