@@ -79,7 +79,8 @@ class HybridHeadingLaw(PhaseLaw):
         self.provisions = 0
         self.stillness_tau_s = (self.STILLNESS_TAU_S[variant] if stillness_tau_s is None
                                 else float(stillness_tau_s))
-        self._still = None          # (t, vx, vy, omega) low-passed, when stillness_tau_s > 0
+        # V_X, V_Y, Ω low-passed, when stillness_tau_s > 0
+        self._still = tuple(FirstOrderLowPass(self.stillness_tau_s) for _ in range(3))
 
     def stillness_energy(self, t: float, s: State) -> float:
         """V of eq. 2.14 for the stillness test of step (4)/(5): of the state itself, or (``stillness_tau_s`` > 0)
@@ -88,13 +89,8 @@ class HybridHeadingLaw(PhaseLaw):
         if tau <= 0.0:
             Px, Py, Pi = s.momenta(self.p)
             return laws.lyapunov_2_14(Px, Py, Pi, self.p)
-        if self._still is None:
-            self._still = (t, s.vx, s.vy, s.omega)
-        else:
-            t0, vx, vy, om = self._still
-            a = 1.0 - math.exp(-max(t - t0, 0.0) / tau)
-            self._still = (t, vx + a * (s.vx - vx), vy + a * (s.vy - vy), om + a * (s.omega - om))
-        _t, vx, vy, om = self._still
+        lp_vx, lp_vy, lp_om = self._still
+        vx, vy, om = lp_vx.update(t, s.vx), lp_vy.update(t, s.vy), lp_om.update(t, s.omega)
         p = self.p
         Px, Py, Pi = s.momenta(p)
         return min(laws.lyapunov_2_14(p.m * vx, p.m * vy, p.J * om, p), laws.lyapunov_2_14(Px, Py, Pi, p))

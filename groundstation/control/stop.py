@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 
 from . import laws
-from .heading import RateServo
+from .heading import FirstOrderLowPass, RateServo
 from .spec import LawId
 from .phase import PhaseLaw
 from .state import ControlOutput, State
@@ -56,18 +56,12 @@ class StopLaw(PhaseLaw):
                                side_hysteresis_N)
         self.omega_rest, self.v_rest = omega_rest, v_rest
         self.mode = "brake"
-        self._lp = None          # (t, omega, vx, vy, c) low-passed
+        self._lp = tuple(FirstOrderLowPass(tau_s) for _ in range(4))     # Ω, V_X, V_Y, c low-passed
 
     def _lowpass(self, t: float, s: State):
         p = self.p
         c = p.J * s.omega + p.d * p.m * s.vy
-        if self._lp is None:
-            self._lp = (t, s.omega, s.vx, s.vy, c)
-        else:
-            t0, om, vx, vy, c0 = self._lp
-            a = 1.0 - math.exp(-max(t - t0, 0.0) / self.tau_s)
-            self._lp = (t, om + a * (s.omega - om), vx + a * (s.vx - vx), vy + a * (s.vy - vy), c0 + a * (c - c0))
-        return self._lp[1:]
+        return tuple(lp.update(t, u) for lp, u in zip(self._lp, (s.omega, s.vx, s.vy, c)))
 
     def terminal_rate(self, c: float) -> float:
         """Ω_ref of the terminal mode (rad/s) for the low-passed c (kg m²/s)."""
