@@ -455,18 +455,12 @@ def _load_control(r: _Reader, doc: dict) -> dict:
     if ins is not None and not isinstance(ins, dict):
         r.fail("control.ins", f"must be a table of estimator settings, got {_kind(ins)}")
     if ins:                                     # unknown keys and wrong values here, not mid-flight
-        from .ins.config import DEFAULTS, merged_config, value_problem
+        from .ins.config import InsConfigError, merged_config
 
-        for key, value in ins.items():
-            if key not in DEFAULTS:
-                r.fail(f"control.ins.{key}", f"unknown estimator setting (known: {', '.join(sorted(DEFAULTS))})")
-            problem = value_problem(key, value)
-            if problem is not None:
-                r.fail(f"control.ins.{key}", problem)
         try:
-            merged_config(ins, est)             # the settings with a list of choices
-        except UserError as exc:
-            r.fail("control.ins", str(exc).removeprefix("ins config: "))
+            merged_config(ins, est)
+        except InsConfigError as exc:
+            r.fail(f"control.ins.{exc.key}" if exc.key else "control.ins", exc.reason)
     rule = r.string(t, "allocation_direction", "control", required=False, default=None,
                     choices=ALLOCATION_DIRECTIONS)
     return {"delay_compensation": dc, "estimator": est, "ins": dict(ins) if ins else None,

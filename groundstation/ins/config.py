@@ -96,8 +96,6 @@ KIND_DEFAULTS = {"thesis": {"gyro_delay_samples": 0}, "range_ekf": {"gyro_delay_
 _NONE_OR_NUMBER = {"gyro_limit_radps", "cricket_every_s", "R1_cricket", "aid_gate_sigma"}
 _NONE_OR_COUNT = {"gyro_delay_samples"}
 _NONE_OR_PAIR = {"mag_reference"}
-_CHOICES = {"cricket_window", "noise_model", "heading_noise_model", "gyro_heading_noise_gain",
-            "cricket_heading_mode"}       # checked by merged_config against their lists
 
 
 def _is_number(v) -> bool:
@@ -118,8 +116,8 @@ def value_problem(key: str, value) -> str | None:
     a flag, a count, a number >= 0, or a list of numbers >= 0 as long as the default's (the diagonal of Q1,
     P0_ekf, ...).  Choices are :func:`merged_config`'s to check."""
     default = DEFAULTS[key]
-    if key in _CHOICES:
-        return None
+    if key in _CHOICE_LISTS:
+        return None                      # merged_config checks these against their lists
     if value is None and (default is None or key in _NONE_OR_NUMBER):
         return None
     if key in _NONE_OR_PAIR:
@@ -149,31 +147,43 @@ def value_problem(key: str, value) -> str | None:
     return None
 
 
+class InsConfigError(UserError):
+    """A bad estimator setting: ``key`` (None: the table as a whole) and ``reason``, one line."""
+
+    def __init__(self, key: str | None, reason: str) -> None:
+        super().__init__(f"ins config: {key}: {reason}" if key else f"ins config: {reason}")
+        self.key, self.reason = key, reason
+
+
+_CHOICE_LISTS = {
+    "noise_model": ("thesis", "sampled"),
+    "heading_noise_model": (None, "thesis", "sampled"),
+    "gyro_heading_noise_gain": ("taps", "dc"),
+    "cricket_window": ("auto", True, False),
+    "cricket_heading_mode": ("raw", "ins_assisted"),
+}
+
+
 def merged_config(config: dict | None, kind: str | None = None) -> dict:
+    """:data:`DEFAULTS` with the kind's defaults and ``config``'s overrides, each checked
+    (:func:`value_problem`, the choices); :class:`InsConfigError` naming the key otherwise."""
     cfg = dict(DEFAULTS)
     for key, value in KIND_DEFAULTS.get(kind, {}).items():
         if (config or {}).get(key) is None:
             cfg[key] = value
     for key, value in (config or {}).items():
         if key not in DEFAULTS:
-            raise UserError(f"ins config: unknown key {key!r} (known: {', '.join(sorted(DEFAULTS))})")
+            raise InsConfigError(key, f"unknown estimator setting (known: {', '.join(sorted(DEFAULTS))})")
         problem = value_problem(key, value)
         if problem is not None:
-            raise UserError(f"ins config: {key}: {problem}")
+            raise InsConfigError(key, problem)
         cfg[key] = value
-    if cfg["noise_model"] not in ("thesis", "sampled"):
-        raise UserError(f"ins config: noise_model must be 'thesis' or 'sampled', got {cfg['noise_model']!r}")
-    if cfg["heading_noise_model"] not in (None, "thesis", "sampled"):
-        raise UserError(f"ins config: heading_noise_model must be 'thesis', 'sampled' or None, "
-                        f"got {cfg['heading_noise_model']!r}")
-    if cfg["gyro_heading_noise_gain"] not in ("taps", "dc"):
-        raise UserError(f"ins config: gyro_heading_noise_gain must be 'taps' or 'dc', "
-                        f"got {cfg['gyro_heading_noise_gain']!r}")
-    if cfg["cricket_window"] not in ("auto", True, False):
-        raise UserError(f"ins config: cricket_window must be 'auto', true or false, got {cfg['cricket_window']!r}")
-    if cfg["cricket_heading_mode"] not in ("raw", "ins_assisted"):
-        raise UserError(f"ins config: cricket_heading_mode must be 'raw' or 'ins_assisted', "
-                        f"got {cfg['cricket_heading_mode']!r}")
+    for key, choices in _CHOICE_LISTS.items():
+        # `in` on a tuple compares with ==, so 1 would pass for True: the kind must match too
+        if not any(cfg[key] is c or (type(cfg[key]) is type(c) and cfg[key] == c) for c in choices):
+            shown = ", ".join("none" if c is None else repr(c).lower() if isinstance(c, bool) else repr(c)
+                              for c in choices)
+            raise InsConfigError(key, f"must be one of {shown}, got {cfg[key]!r}")
     return cfg
 
 
