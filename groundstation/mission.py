@@ -38,7 +38,7 @@ from typing import Any
 
 import groundstation
 
-from .errors import MissionError, UserError
+from .errors import MissionError, UserError, one_line
 
 FIDELITIES = ("ideal", "real")
 ESTIMATORS = ("thesis", "range_ekf")
@@ -156,7 +156,7 @@ class _Reader:
         self.path = path
 
     def fail(self, field_: str | None, reason: str):
-        raise MissionError(self.path, None if field_ is None else _printable(field_), _printable(reason))
+        raise MissionError(self.path, None if field_ is None else one_line(field_), one_line(reason))
 
     def number(self, table: dict, key: str, where: str, *, required=True, default=None,
                lo=None, hi=None, lo_open=False) -> float | None:
@@ -206,12 +206,6 @@ class _Reader:
             if k not in allowed:
                 f = f"{where}.{k}" if where else k
                 self.fail(f, f"unknown key (expected one of: {', '.join(sorted(allowed))})")
-
-
-def _printable(text: str) -> str:
-    """``text`` with control characters escaped (a key or value from the file may hold a newline): the error
-    stays one line."""
-    return text if text.isprintable() else "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 def _kind(v: Any) -> str:

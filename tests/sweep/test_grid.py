@@ -3,7 +3,7 @@ cartesian product, and what a parameter name sets in a mission document."""
 import math
 
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from groundstation.sweep import grid as g
 
@@ -26,6 +26,7 @@ def test_seed_ranges_by_hand():
 
 @settings(max_examples=150, deadline=None)
 @given(st.text(max_size=40))
+@example("0\n0=")                  # a name with a newline: once quoted as is, a two-line error
 def test_any_text_is_a_grid_error_or_an_axis(text):
     for f in (g.parse_seeds, g.parse_set):
         try:
