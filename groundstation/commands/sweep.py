@@ -17,7 +17,7 @@ def register(sub) -> None:
     p.add_argument("--spec", metavar="FILE", help="a sweep definition (missions/sweeps/NAME.toml or a path)")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=V1,V2",
                    help="an axis of the grid: a law parameter (k1), a setting (link_profile, delay_compensation, "
-                   "alloc_direction, estimator, fidelity, duration), a path (initial.vx, vehicle.motor.tau_s) "
+                   "alloc_direction, estimator, fidelity, duration), a path (initial.vx, vehicle.motor.time_constant_s) "
                    "or phase[i].NAME; repeat for more axes (their cartesian product)")
     p.add_argument("--seeds", metavar="LIST", help="seeds, e.g. 1-10 or 1,3,5 (default: the mission's)")
     p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: one per core)")

@@ -5,7 +5,7 @@ A *parameter name* is one of
 * a setting of ``hover-gs sim``'s options: ``link_profile``, ``delay_compensation`` (``on``/``off`` or
   ``true``/``false``), ``alloc_direction`` (or ``allocation_direction``), ``estimator``, ``fidelity``,
   ``duration``;
-* a dotted path into the mission file's tables: ``initial.vx``, ``vehicle.motor.tau_s`` (a truth override),
+* a dotted path into the mission file's tables: ``initial.vx``, ``vehicle.motor.time_constant_s`` (a truth override),
   ``control.ins.gyro_compensation``, ``room.origin.lat_deg``, ``link.profile``, ...;
 * ``phase[i].NAME`` (or ``phase[i].real.NAME``): a law parameter of one phase;
 * a bare law parameter (``k1``, ``omega``, ``tolerance_deg``): set in every phase whose law has it (and in that

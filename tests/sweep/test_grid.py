@@ -98,3 +98,30 @@ def test_names_and_what_they_set():
     for bad in ("k9", "initial", "phase[2].k1", "nosuch.key"):
         with pytest.raises(g.GridError):
             g.targets(bad, doc)
+
+
+def test_the_paths_the_help_and_docs_give_as_examples_are_accepted_by_a_shipped_mission():
+    """`hover-gs sweep --help` and docs/sweeps.md name example paths; each must validate on the default mission
+    with a value of its own kind (the help named vehicle.motor.tau_s, a key the vehicle does not have), and the
+    value must reach the loaded mission."""
+    import re
+    from pathlib import Path
+
+    from groundstation.mission import find_mission, read_mission_doc
+
+    src = (Path(g.__file__).resolve().parents[1] / "commands" / "sweep.py").read_text()
+    docs = (Path(g.__file__).resolve().parents[2] / "docs" / "sweeps.md").read_text()
+    named = set(re.findall(r"a path \(([^)]*)\)", src)[0].replace(" ", "").split(","))
+    named |= set(re.findall(r"`((?:initial|vehicle)\.[a-z_.]+)`", docs))
+    assert {"initial.vx", "vehicle.motor.time_constant_s"} <= named
+    path = find_mission("default")
+    doc = read_mission_doc(path)
+    for name in sorted(named):
+        axis = g.make_axis(name, [0.123], "--set")
+        _, _, loaded = g.validated_tasks([(path, doc)], [axis], [1])
+        m = loaded[0]
+        section, *keys = name.split(".")
+        got = m.initial if section == "initial" else m.vehicle_overrides
+        for k in keys:
+            got = got[k]
+        assert got == 0.123, name

@@ -195,7 +195,8 @@ def _check_known(table: dict, where: str) -> None:
             raise VehicleSpecError(f"{where}: [{section}] must be a table, got {value!r}")
         for key in value:
             if key not in DEFAULTS[section]:
-                raise VehicleSpecError(f"{where}: unknown key {section}.{key}")
+                raise VehicleSpecError(f"{where}: unknown key {section}.{key} "
+                                       f"(known in [{section}]: {', '.join(sorted(DEFAULTS[section]))})")
 
 
 def normalise_overrides(overrides: dict | None) -> dict:
