@@ -12,6 +12,7 @@ import importlib
 import sys
 
 from links.transport import LinkError
+from links.urls import LinkUrlError
 
 from .errors import UserError
 
@@ -55,9 +56,9 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         print(f"hover-gs: error: {exc}", file=sys.stderr)
         return exc.exit_code
-    except LinkError as exc:
+    except LinkError as exc:    # a malformed URL is the user's mistake (2); a link that will not open, 1
         print(f"hover-gs: error: {exc}", file=sys.stderr)
-        return 1
+        return 2 if isinstance(exc, LinkUrlError) else 1
     except KeyboardInterrupt:
         print("hover-gs: interrupted", file=sys.stderr)
         return 130

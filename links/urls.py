@@ -17,8 +17,8 @@
 Query parameters: ``profile=NAME`` (a link-shaper profile, :mod:`links.profiles`), ``seed=N``; zenoh also
 ``prefix=``, ``listen=``, ``connect=`` (comma-separated endpoints overriding the defaults), ``mode=``,
 ``scouting=multicast``, ``lowlatency=1`` (zenoh's low-latency unicast transport at this end: lower latency,
-but a ``put`` blocks while the far end is not reading; both ends may differ).  Anything malformed is a :class:`links.transport.LinkError` naming the URL and what is
-wrong with it.
+but a ``put`` blocks while the far end is not reading; both ends may differ).  Anything malformed is a :class:`LinkUrlError` (a :class:`links.transport.LinkError`) naming the URL and
+what is wrong with it: a mistake in what the user typed, where a plain LinkError is a link that would not open.
 """
 from __future__ import annotations
 
@@ -63,8 +63,12 @@ class LinkSpec:
         return None if s is None else int(s)
 
 
-def _bad(url: str, why: str) -> LinkError:
-    return LinkError(f"bad link URL {url!r}: {why}")
+class LinkUrlError(LinkError):
+    """A link URL that does not parse (the user's typing, not the link: command lines exit 2 for it)."""
+
+
+def _bad(url: str, why: str) -> LinkUrlError:
+    return LinkUrlError(f"bad link URL {url!r}: {why}")
 
 
 def _host_port(url: str, rest: str, scheme: str) -> tuple[str, int]:

@@ -64,8 +64,8 @@ def test_hover_vehicle_over_udp_heard_by_mavutil():
 
 
 @pytest.mark.parametrize("args,code,needle", [
-    (["--link", "udpout:127.0.0.1:99999"], 1, "port 99999"),
-    (["--link", "nonsense:x"], 1, "unknown scheme"),
+    (["--link", "udpout:127.0.0.1:99999"], 2, "port 99999"),      # a malformed URL: the user's mistake
+    (["--link", "nonsense:x"], 2, "unknown scheme"),
     (["--config", "/nonexistent/agent.toml"], 2, "no such configuration file"),
     (["--sysid", "0"], 2, "sysid"),
     (["--hardware", "pi", "--truth-link", "udpout:127.0.0.1:1"], 2, "truth"),

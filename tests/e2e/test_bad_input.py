@@ -94,24 +94,24 @@ def test_unknown_mission_name(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.parametrize("url,needle", [
-    ("serial:/dev/does-not-exist", "/dev/does-not-exist"),
-    ("bogus:xyz", "bogus"),
-    ("udpout:127.0.0.1:notaport", "notaport"),
-    ("tcp:127.0.0.1", "HOST:PORT"),
+@pytest.mark.parametrize("url,needle,code", [
+    ("serial:/dev/does-not-exist", "/dev/does-not-exist", 1),     # a link that will not open
+    ("bogus:xyz", "bogus", 2),                                    # the user's typing (README, Exit codes)
+    ("udpout:127.0.0.1:notaport", "notaport", 2),
+    ("tcp:127.0.0.1", "HOST:PORT", 2),
 ])
-def test_run_link_cannot_open(tmp_path, url, needle):
+def test_run_link_cannot_open(tmp_path, url, needle, code):
     mission = write_mission(tmp_path, "m", 1.0, [ZERO_VELOCITY])
     out = tmp_path / "out" / "run"
     p = hover_gs("run", mission, "--link", url, "--out", out, "--no-plots", timeout=60)
-    assert_one_error_line(p, needle, code=1)
+    assert_one_error_line(p, needle, code=code)
     assert not (tmp_path / "out").exists()   # a failed run leaves no folder behind
 
 
 def test_forward_url_malformed(tmp_path):
     mission = write_mission(tmp_path, "m", 1.0, [ZERO_VELOCITY])
     p = hover_gs("sim", mission, "--forward", "udpout:nope", "--out", tmp_path / "out", "--no-plots", timeout=60)
-    assert_one_error_line(p, "udpout:nope", code=1)
+    assert_one_error_line(p, "udpout:nope", code=2)
     assert not (tmp_path / "out").exists()
 
 
@@ -140,9 +140,9 @@ def _vehicle(*args, tmp_path) -> subprocess.CompletedProcess:
 
 
 @pytest.mark.parametrize("args,needle,code", [
-    (["--link", "bogus:1"], "bogus", 1),
+    (["--link", "bogus:1"], "bogus", 2),
     (["--link", "serial:/dev/does-not-exist"], "/dev/does-not-exist", 1),
-    (["--link", "udpout:127.0.0.1"], "HOST:PORT", 1),
+    (["--link", "udpout:127.0.0.1"], "HOST:PORT", 2),
 ])
 def test_vehicle_bad_url(tmp_path, args, needle, code):
     p = _vehicle(*args, tmp_path=tmp_path)
@@ -160,7 +160,7 @@ def test_vehicle_bad_truth_link_exits(tmp_path):
         port = s.getsockname()[1]
     p = subprocess.run(HOVER_VEHICLE + ["--link", f"zenoh:tcp/127.0.0.1:{port}", "--truth-link", "bogus:1"],
                        capture_output=True, text=True, timeout=30, env=env(), cwd=tmp_path, stdin=subprocess.DEVNULL)
-    assert_one_error_line(p, "bogus:1", code=1)
+    assert_one_error_line(p, "bogus:1", code=2)
 
 
 @pytest.mark.parametrize("name,text,needle", [

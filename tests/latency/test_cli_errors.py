@@ -11,7 +11,7 @@ from groundstation.cli import main
     (["--rate-sweep", "--decimations", "1,x"], 2, "--decimations: expected whole numbers"),
     (["--rate-sweep", "--decimations", "0,2"], 2, "--decimations: each decimation must be >= 1"),
     (["--link-profile", "wifi-magic"], 2, "unknown link profile 'wifi-magic'"),
-    (["--link", "carrier-pigeon:coop"], 1, "carrier-pigeon:coop"),
+    (["--link", "carrier-pigeon:coop"], 2, "carrier-pigeon:coop"),    # a malformed URL
 ])
 def test_bad_input_is_one_line(argv, code, text, capsys):
     assert main(["latency", *argv]) == code

@@ -204,6 +204,7 @@ def run(args) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     from links.transport import LinkError
+    from links.urls import LinkUrlError
 
     from .config import ConfigError
     from ..devices.pi.errors import DeviceError
@@ -220,9 +221,9 @@ def main(argv: list[str] | None = None) -> int:
     except (_UserError, ConfigError, VehicleSpecError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return getattr(exc, "code", 2)
-    except (LinkError, DeviceError) as exc:
+    except (LinkError, DeviceError) as exc:  # a malformed URL is the user's mistake (2); a link that won't open, 1
         print(f"{PROG}: error: {exc}", file=sys.stderr)
-        return 1
+        return 2 if isinstance(exc, LinkUrlError) else 1
     except KeyboardInterrupt:
         return 130
 
