@@ -282,7 +282,9 @@ class RateServo:
         self.vx_band = vx_band
         self.side = 0.0
 
-    def force(self, s: State, om_ref: float) -> tuple[float, float]:
+    def force(self, s: State, om_ref: float, forward_only: bool = False) -> tuple[float, float]:
+        """The force for ``om_ref``; ``forward_only``: no reverse thrust — every request is served on or
+        inside the forward cone (F_X ≥ |F_Y| cot cone), as :func:`cone_force` does beyond ``f_rev_lat``."""
         p = self.p
         fy = p.J * self.k_omega * (s.omega - om_ref) / p.d
         Px, Py, Pi = s.momenta(p)
@@ -290,7 +292,7 @@ class RateServo:
         lim = p.m * self.v_dump_max
         px_ref = max(-lim, min(lim, self.gamma * c * Pi / p.J))
         fx = -self.k1 * band_excess(Px - px_ref, p.m * self.vx_band) / p.m - Py * Pi / p.J
-        fx, fy = cone_force(fx, fy, self.cone, self.f_rev_lat, self.side, self.side_h)
+        fx, fy = cone_force(fx, fy, self.cone, -1.0 if forward_only else self.f_rev_lat, self.side, self.side_h)
         f = math.hypot(fx, fy)
         if self.f_max > 0 and f > self.f_max:
             fx, fy = fx * self.f_max / f, fy * self.f_max / f
@@ -328,8 +330,12 @@ class FastHeadingLaw(PhaseLaw):
                  k_omega: float, k1: float, gamma: float, v_dump_max: float, f_max: float, cone_deg: float,
                  f_rev_lat: float, latch_deg: float, side_hysteresis_N: float, omega_tau_s: float = 0.0,
                  vx_band: float = 0.0, hold_deg: float = 0.0,
-                 k_omega_hold: float | None = None) -> None:
+                 k_omega_hold: float | None = None, brake_ready_s: float = 0.0,
+                 k_hold: float | None = None) -> None:
         super().__init__(vehicle)
+        self.brake_ready_s = brake_ready_s
+        self.k_hold = k if k_hold is None else k_hold
+        self._w = 0.0
         self.heading = heading
         self.delta = math.radians(tolerance_deg)
         self.k, self.omega, self.alpha, self.k_omega = k, omega, alpha, k_omega
@@ -356,9 +362,20 @@ class FastHeadingLaw(PhaseLaw):
         err = self.error(s)
         self._err = err
         self.inside = abs(wrap_pi(err)) <= self.delta
-        om_ref = braking_rate_reference(err, self.k, self.alpha, self.omega)
-        fx, fy = self.servo.force(s, om_ref)
-        return fx, fy
+        k = self.k + self._w * (self.k_hold - self.k)
+        om_ref = braking_rate_reference(err, k, self.alpha, self.omega)
+        return self.servo.force(s, om_ref, self.brake_ready(err, s.omega))
+
+    def brake_ready(self, err: float, omega: float) -> bool:
+        """Whether the fan is kept forward (``brake_ready_s`` > 0): beyond ``hold_deg`` of the target while the
+        craft turns toward it and would reach the braking curve (:func:`braking_rate_reference`) within
+        ``brake_ready_s`` at its rate — or is already above it.  A reversal then (the P_X servo's sculling
+        asking a little reverse thrust while the rate is near the curve) costs the ESC's 150 ms brake and the
+        shaft's spin-up from zero (§4.2.1) right when the full lateral force is needed.  Ours."""
+        if self.brake_ready_s <= 0.0 or abs(err) <= self.hold or err * omega >= 0.0:
+            return False
+        a = abs(err) - abs(omega) * self.brake_ready_s
+        return a <= 0.0 or abs(omega) >= abs(braking_rate_reference(a, self.k, self.alpha, self.omega))
 
     def hold_weight(self, err: float, omega: float = 0.0) -> float:
         """How much of the hold's settings apply at the error ``err`` (rad) and rate ``omega`` (rad/s): 1 while
@@ -367,11 +384,11 @@ class FastHeadingLaw(PhaseLaw):
         that still has to brake on the stiff servo."""
         if self.hold <= 0.0:
             return 1.0
-        x = max(abs(err) / self.hold, abs(omega) / (self.k * self.hold))
+        x = max(abs(err) / self.hold, abs(omega) / (self.k_hold * self.hold))
         return min(1.0, max(0.0, 2.0 - x))
 
     def step(self, t: float, s: State) -> ControlOutput:
-        w = self.hold_weight(wrap_pi(s.theta - self.heading), s.omega)
+        w = self._w = self.hold_weight(wrap_pi(s.theta - self.heading), s.omega)
         if self.omega_lp.tau > 0.0:
             om = self.omega_lp.update(t, s.omega)
             s = replace(s, omega=s.omega + w * (om - s.omega))
