@@ -270,21 +270,25 @@ class RateServo:
       momentum while turning; with ``vx_band`` > 0 (m/s) only the part of P_X − γ c Ω beyond m·vx_band is
       servoed (:func:`band_excess`);
     * the request goes through :func:`cone_force` (torque first, the fan's side kept with a hysteresis), then
-      |F| is clipped at ``f_max`` (the thrust table's 2 N)."""
+      |F| is clipped at ``f_max`` (the thrust table's 2 N);
+    * with ``reverse_below_N`` > 0 (N) an F_X request between −reverse_below_N and 0 is served forward on the
+      cone's edge (F_X = |F_Y| cot cone) instead of in reverse: a reversal costs the reversing ESC's 150 ms brake
+      on the way back and the shaft's spin-up from zero (§4.2.1), 0.3–0.5 s without force, which a turn's
+      braking or a hold's next torque then lacks."""
 
     DEAD_ZONE_N = 0.05      # the allocator's dead zone (§6.1.1): below it the fan side is not changed
 
     def __init__(self, p, k_omega: float, k1: float, gamma: float, v_dump_max: float, f_max: float,
-                 cone_deg: float, f_rev_lat: float, side_hysteresis_N: float, vx_band: float = 0.0) -> None:
+                 cone_deg: float, f_rev_lat: float, side_hysteresis_N: float, vx_band: float = 0.0,
+                 reverse_below_N: float = 0.0) -> None:
         self.p = p
         self.k_omega, self.k1, self.gamma, self.v_dump_max, self.f_max = k_omega, k1, gamma, v_dump_max, f_max
         self.cone, self.f_rev_lat, self.side_h = math.radians(cone_deg), f_rev_lat, side_hysteresis_N
         self.vx_band = vx_band
+        self.reverse_below_N = reverse_below_N
         self.side = 0.0
 
-    def force(self, s: State, om_ref: float, forward_only: bool = False) -> tuple[float, float]:
-        """The force for ``om_ref``; ``forward_only``: no reverse thrust — every request is served on or
-        inside the forward cone (F_X ≥ |F_Y| cot cone), as :func:`cone_force` does beyond ``f_rev_lat``."""
+    def force(self, s: State, om_ref: float) -> tuple[float, float]:
         p = self.p
         fy = p.J * self.k_omega * (s.omega - om_ref) / p.d
         Px, Py, Pi = s.momenta(p)
@@ -292,6 +296,8 @@ class RateServo:
         lim = p.m * self.v_dump_max
         px_ref = max(-lim, min(lim, self.gamma * c * Pi / p.J))
         fx = -self.k1 * band_excess(Px - px_ref, p.m * self.vx_band) / p.m - Py * Pi / p.J
+        # reverse_below_N: an F_X request in [−reverse_below_N, 0) is served forward, on the cone's edge
+        forward_only = -self.reverse_below_N <= fx < 0.0
         fx, fy = cone_force(fx, fy, self.cone, -1.0 if forward_only else self.f_rev_lat, self.side, self.side_h)
         f = math.hypot(fx, fy)
         if self.f_max > 0 and f > self.f_max:
@@ -319,7 +325,12 @@ class FastHeadingLaw(PhaseLaw):
       weigh in by :meth:`hold_weight`: fully within ``hold_deg`` of the target (and below the rate k·hold_deg),
       not beyond twice that, linearly between (everywhere with ``hold_deg`` 0) — the turn and its braking keep
       the stiff, unfiltered rate servo, the hold answers the estimate's noise less.  No mode: the weight is
-      continuous in the state.
+      continuous in the state;
+    * ``k_hold`` (default ``k``): the braking curve's slope at the target weighs in by the same hold weight, so
+      the turn's curve can end steeply (k large: its lag α/k small, the last degrees fast) while the hold keeps
+      a well-damped position loop (with k_ω_hold: s² + k_ω s + k_ω k); the hold weight's rate scale is
+      k_hold·hold_deg;
+    * ``reverse_below_N``: see :class:`RateServo` (no fan reversal for small reverse requests).
     ``mode`` is always "track"; ``inside`` tells whether |θ̂| ≤ δ.
     """
 
@@ -330,10 +341,9 @@ class FastHeadingLaw(PhaseLaw):
                  k_omega: float, k1: float, gamma: float, v_dump_max: float, f_max: float, cone_deg: float,
                  f_rev_lat: float, latch_deg: float, side_hysteresis_N: float, omega_tau_s: float = 0.0,
                  vx_band: float = 0.0, hold_deg: float = 0.0,
-                 k_omega_hold: float | None = None, brake_ready_s: float = 0.0,
-                 k_hold: float | None = None) -> None:
+                 k_omega_hold: float | None = None, k_hold: float | None = None,
+                 reverse_below_N: float = 0.0) -> None:
         super().__init__(vehicle)
-        self.brake_ready_s = brake_ready_s
         self.k_hold = k if k_hold is None else k_hold
         self._w = 0.0
         self.heading = heading
@@ -344,7 +354,7 @@ class FastHeadingLaw(PhaseLaw):
         self.k_omega_hold = k_omega if k_omega_hold is None else k_omega_hold
         self.latch = math.radians(latch_deg)
         self.servo = RateServo(self.p, k_omega, k1, gamma, v_dump_max, f_max, cone_deg, f_rev_lat,
-                               side_hysteresis_N, vx_band)
+                               side_hysteresis_N, vx_band, reverse_below_N)
         self.mode = "track"
         self.inside = False
         self._err = None
@@ -364,18 +374,7 @@ class FastHeadingLaw(PhaseLaw):
         self.inside = abs(wrap_pi(err)) <= self.delta
         k = self.k + self._w * (self.k_hold - self.k)
         om_ref = braking_rate_reference(err, k, self.alpha, self.omega)
-        return self.servo.force(s, om_ref, self.brake_ready(err, s.omega))
-
-    def brake_ready(self, err: float, omega: float) -> bool:
-        """Whether the fan is kept forward (``brake_ready_s`` > 0): beyond ``hold_deg`` of the target while the
-        craft turns toward it and would reach the braking curve (:func:`braking_rate_reference`) within
-        ``brake_ready_s`` at its rate — or is already above it.  A reversal then (the P_X servo's sculling
-        asking a little reverse thrust while the rate is near the curve) costs the ESC's 150 ms brake and the
-        shaft's spin-up from zero (§4.2.1) right when the full lateral force is needed.  Ours."""
-        if self.brake_ready_s <= 0.0 or abs(err) <= self.hold or err * omega >= 0.0:
-            return False
-        a = abs(err) - abs(omega) * self.brake_ready_s
-        return a <= 0.0 or abs(omega) >= abs(braking_rate_reference(a, self.k, self.alpha, self.omega))
+        return self.servo.force(s, om_ref)
 
     def hold_weight(self, err: float, omega: float = 0.0) -> float:
         """How much of the hold's settings apply at the error ``err`` (rad) and rate ``omega`` (rad/s): 1 while

@@ -133,10 +133,10 @@ _FAST = (
           "|Ω| < k × it), not beyond twice it", default_doc="0: everywhere"),
     Param("k_omega_hold", "pos", None, "1/s", "the rate servo's gain near the target (`hold_deg`)",
           default_doc="`k_omega`"),
-    Param("brake_ready_s", "nonneg", 0.0, "s", "no reverse thrust beyond `hold_deg` while the craft turns toward "
-          "the target within this time of its braking curve", default_doc="0 (off)"),
     Param("k_hold", "pos", None, "1/s", "the reference's slope `k` near the target (`hold_deg`)",
           default_doc="`k`"),
+    Param("reverse_below_N", "nonneg", 0.0, "N", "reverse thrust only for F_X requests below −this (else the "
+          "request goes on the forward cone's edge)", default_doc="0 (any F_X < 0)"),
 ) + _rate_servo("k1", 6.0, 6.0, 10.0, 0.5, 0.1)
 
 
