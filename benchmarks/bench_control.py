@@ -14,7 +14,8 @@ Each goal flies a ``before`` setting (what the issue measured: our laws as shipp
 
 * ``turn`` — 180° from rest.  before: the smooth heading law with the shipped mission's parameters
   (``heading_rest_smooth`` with θ̄ = π; k 1, ω 1.5) and with ``omega = 3`` (the issue's two figures);
-  after: ``missions/turn_fast.toml``.  Figures: the first time within 1° (s); over the 10 s from the goal's
+  after: ``missions/turn_fast.toml`` (a still phase, then the turn: the figures count from the turn phase's
+  start, the run lasts that much longer).  Figures: the first time within 1° (s); over the 10 s from the goal's
   time (3.2 s on thesis-sim, 1.5 × 3.2 = 4.8 s on f2m), the rms and largest |error| (deg) and the mode switches
   (chatter).  Goal: ≤ 3.2 s, ≤ 0.5° rms, ≤ 1° worst, no switches; on f2m all within 1.5×.
 * ``waypoints`` — before: ``missions/waypoints.toml`` (the 2 m square, then home); after:
@@ -60,6 +61,15 @@ SETTINGS = {"turn": ("before", "before_omega3", "after"), "waypoints": ("before"
             "stop": ("before", "after")}
 
 
+def turn_start_s(name: str) -> float:
+    """When the turn of mission ``name`` starts (s): 0, or the end of the still phases before it (turn_fast's
+    INS alignment); the turn's figures count from there (:func:`groundstation.sweep.figures.turn_phase`)."""
+    from groundstation.mission import find_mission, load_mission
+    from groundstation.sweep.figures import turn_phase
+
+    return turn_phase(load_mission(find_mission(name)))[1] or 0.0
+
+
 def setting_of(goal: str, setting: str, profile: str, dc) -> tuple[str, dict]:
     """The mission a (goal, setting) flies over ``profile`` (``dc``: delay compensation, or None for the
     mission's own) and the sweep settings that make it, at real fidelity."""
@@ -74,7 +84,7 @@ def setting_of(goal: str, setting: str, profile: str, dc) -> tuple[str, dict]:
             settings["phase[0].heading"] = math.pi
             if setting == "before_omega3":
                 settings["phase[0].omega"] = 3.0
-        settings["duration"] = TURN_DURATION_S
+        settings["duration"] = TURN_DURATION_S + turn_start_s(name)
     elif goal == "waypoints":
         name = AFTER.get("waypoints") if setting == "after" else "waypoints"
     elif goal == "stop":

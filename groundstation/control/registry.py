@@ -129,8 +129,8 @@ _FAST = (
           default_doc="0 (off)"),
     Param("vx_band", "nonneg", 0.0, "m/s", "the P_X servo leaves |V_X − γcΩ/m| up to this alone (the fan keeps "
           "its side)", default_doc="0 (off)"),
-    Param("hold_deg", "nonneg", 0.0, "deg", "`omega_tau_s` and `k_omega_hold` apply fully within this |θ̂| (and "
-          "|Ω| < k × it), not beyond twice it", default_doc="0: everywhere"),
+    Param("hold_deg", "nonneg", 0.0, "deg", "`omega_tau_s`, `k_omega_hold` and `k_hold` apply fully within this "
+          "|θ̂| (and |Ω| < k_hold × it), not beyond twice it", default_doc="0: everywhere"),
     Param("k_omega_hold", "pos", None, "1/s", "the rate servo's gain near the target (`hold_deg`)",
           default_doc="`k_omega`"),
     Param("k_hold", "pos", None, "1/s", "the reference's slope `k` near the target (`hold_deg`)",

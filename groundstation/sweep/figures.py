@@ -253,14 +253,15 @@ STOP_GOAL = {"t_0p1pct_s": 12.0, "omega_end": 0.02, "v_end": 0.01}
 ENERGY_FRACTION = 1e-3
 
 
-def turn_figures(rows, target: float, t_goal: float) -> dict:
+def turn_figures(rows, target: float, t_goal: float, t_start: float = 0.0) -> dict:
     """The turn goal's figures: the first time within 1° (s); over the :data:`TURN_HOLD_S` from ``t_goal``, the
-    rms and largest |error| (deg), the mode switches, and the estimate's rms heading error (deg)."""
+    rms and largest |error| (deg), the mode switches, and the estimate's rms heading error (deg).  Times count
+    from ``t_start`` (s of mission time), the start of the turn's phase (rows before it are not counted)."""
     import numpy as np
 
-    t = np.array([r["t"] for r in rows])
+    t = np.array([r["t"] for r in rows]) - t_start
     err = np.degrees(wrap_angle(np.array([r["theta"] for r in rows]) - target))
-    inside = np.flatnonzero(np.abs(err) <= 1.0)
+    inside = np.flatnonzero((np.abs(err) <= 1.0) & (t >= 0.0))
     sel = (t >= t_goal) & (t <= t_goal + TURN_HOLD_S)
     modes = [r["mode"] for r in rows]
     sw = sum(1 for i in range(1, len(modes)) if sel[i] and modes[i] != modes[i - 1])
@@ -309,13 +310,27 @@ def turn_goal_time_s(link_profile: str | None) -> float:
     return TURN_GOAL["time_s"] * (1.0 if link_profile == FAST_LINK else SLOW_LINK_FACTOR)
 
 
+def turn_phase(mission) -> tuple:
+    """The turn of a turn mission: (index of its heading phase, its start in s), or (None, None).  The heading
+    phase is the first phase, or follows still phases only (``zero_velocity``: a craft at rest before the turn,
+    e.g. turn_fast's INS alignment), whose end is then the turn's time zero ("from rest")."""
+    for i, ph in enumerate(mission.phases):
+        if ph.law == "heading":
+            return i, (float(mission.phases[i - 1].until) if i else 0.0)
+        if ph.law != "zero_velocity":
+            break
+    return None, None
+
+
 def control_goals(mission, rows) -> dict:
     """The ``control_goals`` figure set: the turn's (a heading mission), the waypoints' (a goto mission) or the
     stop's (any other), as benchmarks/bench_control.py reports them."""
     rows = finite_rows(rows)
     law = mission.phases[0].law
-    if law == "heading":
-        return turn_figures(rows, mission.phases[0].params["heading"], turn_goal_time_s(mission.link_profile))
+    i, t_start = turn_phase(mission)
+    if i is not None:
+        return turn_figures(rows, mission.phases[i].params["heading"], turn_goal_time_s(mission.link_profile),
+                            t_start)
     if law == "goto":
         return waypoint_figures(rows, mission.phases[0])
     return stop_figures(rows, VehicleParams.from_vehicle(mission.vehicle))

@@ -150,7 +150,7 @@ def test_turn_fast_meets_the_turn_goal_on_tuning_seeds_and_the_rest_alignment_is
     from groundstation.sweep.engine import study_figures
     from groundstation.sweep.figures import SLOW_LINK_FACTOR, TURN_GOAL
 
-    base = {"fidelity": "real", "delay_compensation": True, "duration": 14.8}
+    base = {"fidelity": "real", "delay_compensation": True, "duration": 16.3}    # 1.5 s still + 14.8 s
     runs = {("thesis-sim", 12): 1.0, ("f2m-f2m-22k", 15): SLOW_LINK_FACTOR}
     jobs = []
     for (prof, seed) in runs:
