@@ -270,16 +270,22 @@ class RateServo:
       momentum while turning; with ``vx_band`` > 0 (m/s) only the part of P_X − γ c Ω beyond m·vx_band is
       servoed (:func:`band_excess`);
     * the request goes through :func:`cone_force` (torque first, the fan's side kept with a hysteresis), then
-      |F| is clipped at ``f_max`` (the thrust table's 2 N)."""
+      |F| is clipped at ``f_max`` (the thrust table's 2 N);
+    * with ``reverse_below_N`` > 0 (N) an F_X request between −reverse_below_N and 0 is served forward on the
+      cone's edge (F_X = |F_Y| cot cone) instead of in reverse: a reversal costs the reversing ESC's 150 ms brake
+      on the way back and the shaft's spin-up from zero (§4.2.1), 0.3–0.5 s without force, which a turn's
+      braking or a hold's next torque then lacks."""
 
     DEAD_ZONE_N = 0.05      # the allocator's dead zone (§6.1.1): below it the fan side is not changed
 
     def __init__(self, p, k_omega: float, k1: float, gamma: float, v_dump_max: float, f_max: float,
-                 cone_deg: float, f_rev_lat: float, side_hysteresis_N: float, vx_band: float = 0.0) -> None:
+                 cone_deg: float, f_rev_lat: float, side_hysteresis_N: float, vx_band: float = 0.0,
+                 reverse_below_N: float = 0.0) -> None:
         self.p = p
         self.k_omega, self.k1, self.gamma, self.v_dump_max, self.f_max = k_omega, k1, gamma, v_dump_max, f_max
         self.cone, self.f_rev_lat, self.side_h = math.radians(cone_deg), f_rev_lat, side_hysteresis_N
         self.vx_band = vx_band
+        self.reverse_below_N = reverse_below_N
         self.side = 0.0
 
     def force(self, s: State, om_ref: float) -> tuple[float, float]:
@@ -290,7 +296,9 @@ class RateServo:
         lim = p.m * self.v_dump_max
         px_ref = max(-lim, min(lim, self.gamma * c * Pi / p.J))
         fx = -self.k1 * band_excess(Px - px_ref, p.m * self.vx_band) / p.m - Py * Pi / p.J
-        fx, fy = cone_force(fx, fy, self.cone, self.f_rev_lat, self.side, self.side_h)
+        # reverse_below_N: an F_X request in [−reverse_below_N, 0) is served forward, on the cone's edge
+        forward_only = -self.reverse_below_N <= fx < 0.0
+        fx, fy = cone_force(fx, fy, self.cone, -1.0 if forward_only else self.f_rev_lat, self.side, self.side_h)
         f = math.hypot(fx, fy)
         if self.f_max > 0 and f > self.f_max:
             fx, fy = fx * self.f_max / f, fy * self.f_max / f
@@ -317,7 +325,12 @@ class FastHeadingLaw(PhaseLaw):
       weigh in by :meth:`hold_weight`: fully within ``hold_deg`` of the target (and below the rate k·hold_deg),
       not beyond twice that, linearly between (everywhere with ``hold_deg`` 0) — the turn and its braking keep
       the stiff, unfiltered rate servo, the hold answers the estimate's noise less.  No mode: the weight is
-      continuous in the state.
+      continuous in the state;
+    * ``k_hold`` (default ``k``): the braking curve's slope at the target weighs in by the same hold weight, so
+      the turn's curve can end steeply (k large: its lag α/k small, the last degrees fast) while the hold keeps
+      a well-damped position loop (with k_ω_hold: s² + k_ω s + k_ω k); the hold weight's rate scale is
+      k_hold·hold_deg;
+    * ``reverse_below_N``: see :class:`RateServo` (no fan reversal for small reverse requests).
     ``mode`` is always "track"; ``inside`` tells whether |θ̂| ≤ δ.
     """
 
@@ -328,8 +341,11 @@ class FastHeadingLaw(PhaseLaw):
                  k_omega: float, k1: float, gamma: float, v_dump_max: float, f_max: float, cone_deg: float,
                  f_rev_lat: float, latch_deg: float, side_hysteresis_N: float, omega_tau_s: float = 0.0,
                  vx_band: float = 0.0, hold_deg: float = 0.0,
-                 k_omega_hold: float | None = None) -> None:
+                 k_omega_hold: float | None = None, k_hold: float | None = None,
+                 reverse_below_N: float = 0.0) -> None:
         super().__init__(vehicle)
+        self.k_hold = k if k_hold is None else k_hold
+        self._w = 0.0
         self.heading = heading
         self.delta = math.radians(tolerance_deg)
         self.k, self.omega, self.alpha, self.k_omega = k, omega, alpha, k_omega
@@ -338,7 +354,7 @@ class FastHeadingLaw(PhaseLaw):
         self.k_omega_hold = k_omega if k_omega_hold is None else k_omega_hold
         self.latch = math.radians(latch_deg)
         self.servo = RateServo(self.p, k_omega, k1, gamma, v_dump_max, f_max, cone_deg, f_rev_lat,
-                               side_hysteresis_N, vx_band)
+                               side_hysteresis_N, vx_band, reverse_below_N)
         self.mode = "track"
         self.inside = False
         self._err = None
@@ -356,9 +372,9 @@ class FastHeadingLaw(PhaseLaw):
         err = self.error(s)
         self._err = err
         self.inside = abs(wrap_pi(err)) <= self.delta
-        om_ref = braking_rate_reference(err, self.k, self.alpha, self.omega)
-        fx, fy = self.servo.force(s, om_ref)
-        return fx, fy
+        k = self.k + self._w * (self.k_hold - self.k)
+        om_ref = braking_rate_reference(err, k, self.alpha, self.omega)
+        return self.servo.force(s, om_ref)
 
     def hold_weight(self, err: float, omega: float = 0.0) -> float:
         """How much of the hold's settings apply at the error ``err`` (rad) and rate ``omega`` (rad/s): 1 while
@@ -367,11 +383,11 @@ class FastHeadingLaw(PhaseLaw):
         that still has to brake on the stiff servo."""
         if self.hold <= 0.0:
             return 1.0
-        x = max(abs(err) / self.hold, abs(omega) / (self.k * self.hold))
+        x = max(abs(err) / self.hold, abs(omega) / (self.k_hold * self.hold))
         return min(1.0, max(0.0, 2.0 - x))
 
     def step(self, t: float, s: State) -> ControlOutput:
-        w = self.hold_weight(wrap_pi(s.theta - self.heading), s.omega)
+        w = self._w = self.hold_weight(wrap_pi(s.theta - self.heading), s.omega)
         if self.omega_lp.tau > 0.0:
             om = self.omega_lp.update(t, s.omega)
             s = replace(s, omega=s.omega + w * (om - s.omega))
