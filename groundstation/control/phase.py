@@ -38,6 +38,21 @@ class PhaseLaw:
         raise NotImplementedError
 
 
+class IdleLaw(PhaseLaw):
+    """``law = "idle"``: no force at all (HOVER_LAW_NONE; the fan stopped, the rudder centred): a craft at rest
+    stays at rest, e.g. while the INS aligns its gyro bias before a turn (missions/turn_fast.toml)."""
+
+    law_id = LawId.NONE
+    name = "idle"
+
+    def __init__(self, vehicle) -> None:
+        super().__init__(vehicle)
+        self.mode = "idle"
+
+    def step(self, t: float, s: State) -> ControlOutput:
+        return self.out(0.0, 0.0)
+
+
 class ZeroVelocityLaw(PhaseLaw):
     """Law 2.16 (zero velocity)."""
 

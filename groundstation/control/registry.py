@@ -20,7 +20,7 @@ from . import laws
 from .goto import GotoLaw
 from .heading import FastHeadingLaw, HybridHeadingLaw, SmoothHeadingLaw
 from .manual import ManualLaw
-from .phase import (ConstantPiLaw, ConstantPxLaw, ZeroVelocityLaw, TABLE_6_2_K2, TABLE_6_3_BETA,
+from .phase import (ConstantPiLaw, ConstantPxLaw, IdleLaw, ZeroVelocityLaw, TABLE_6_2_K2, TABLE_6_3_BETA,
                     TABLE_6_3_K2)
 from .spec import REQUIRED, LawId, LawParamError, LawSpec, Param, Variant
 from .state import VehicleParams
@@ -233,6 +233,8 @@ LAWS = (
              Param("omega_rest", "pos", 0.02, "rad/s", "terminal → rest below this |Ω|"),
              Param("v_rest", "pos", 0.008, "m/s", "… and this |V_X|, |V_Y|")),
             (LawId.ZERO_VELOCITY,), StopLaw),
+    LawSpec("idle", "no force: the fan stopped, the rudder centred (a still craft, e.g. while the INS aligns)",
+            "none", (), (LawId.NONE,), IdleLaw),
 )
 LAW_NAMES = tuple(s.name for s in LAWS)
 _BY_NAME = {s.name: s for s in LAWS}

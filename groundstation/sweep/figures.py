@@ -312,12 +312,12 @@ def turn_goal_time_s(link_profile: str | None) -> float:
 
 def turn_phase(mission) -> tuple:
     """The turn of a turn mission: (index of its heading phase, its start in s), or (None, None).  The heading
-    phase is the first phase, or follows still phases only (``zero_velocity``: a craft at rest before the turn,
-    e.g. turn_fast's INS alignment), whose end is then the turn's time zero ("from rest")."""
+    phase is the first phase, or follows still phases only (``idle``: no force on a craft at rest, e.g.
+    turn_fast's INS alignment), whose end is then the turn's time zero ("from rest")."""
     for i, ph in enumerate(mission.phases):
         if ph.law == "heading":
             return i, (float(mission.phases[i - 1].until) if i else 0.0)
-        if ph.law != "zero_velocity":
+        if ph.law != "idle":
             break
     return None, None
 

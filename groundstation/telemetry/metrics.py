@@ -87,7 +87,7 @@ def phase_reference(law: str, params: dict, vehicle: dict) -> dict:
 
     ``zero_velocity`` (2.16) and ``stop`` (ours): V = 0; ``constant_px`` (2.24/2.29/2.30): V_X = P̄_X/m, V_Y = Ω = 0;
     ``constant_pi`` (2.39): Ω = Π̄/J at the good limit point (0, 0, Π̄); ``heading`` (§2.3.3): θ = θ̄ and
-    rest; ``goto`` (§2.3.1): the last waypoint (and its heading if given) and rest; ``manual``: none."""
+    rest; ``goto`` (§2.3.1): the last waypoint (and its heading if given) and rest; ``manual``, ``idle``: none."""
     body = vehicle.get("body", {})
     m, J = float(body.get("mass_kg", 2.6)), float(body.get("inertia_kgm2", 0.096))
     rest = {"vx": 0.0, "vy": 0.0, "omega": 0.0}

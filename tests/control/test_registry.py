@@ -4,7 +4,8 @@ from groundstation.control.registry import LAW_NAMES, LawParamError, make_law, v
 
 
 def test_law_names():
-    assert set(LAW_NAMES) == {"zero_velocity", "constant_px", "constant_pi", "heading", "goto", "manual", "stop"}
+    assert set(LAW_NAMES) == {"zero_velocity", "constant_px", "constant_pi", "heading", "goto", "manual", "stop",
+                              "idle"}
 
 
 def test_defaults_and_normalisation(vehicle):

@@ -79,5 +79,5 @@ def test_the_checker_catches_a_wrong_number():
     """The check itself can fail: the turn_fast row with a k the file does not have."""
     cell = "our fast heading law, k 2.5 1/s, ω 3 rad/s"
     pairs = dict(stated_parameters(cell))
-    k = tomllib.loads((MISSIONS / "turn_fast.toml").read_text())["phase"][0]["k"]
+    k = next(ph["k"] for ph in phase_values("turn_fast") if "k" in ph)
     assert pairs == {"k": 2.5, "omega": 3.0} and abs(k - 2.5) > 0.1
