@@ -227,7 +227,20 @@ LAWS = (
              Param("tau_s", "pos", 0.5, "s", "low-pass of Ω, V, c for the mode tests"),
             ) + _rate_servo("k1_servo", 4.0, 6.0, 30.0, 0.1, 0.3) + (
              Param("omega_rest", "pos", 0.02, "rad/s", "terminal → rest below this |Ω|"),
-             Param("v_rest", "pos", 0.008, "m/s", "… and this |V_X|, |V_Y|")),
+             Param("v_rest", "pos", 0.008, "m/s", "… and this |V_X|, |V_Y|"),
+             Param("trim_window_s", "nonneg", 0.0, "s", "rest: trim pulses after this long of running means",
+                   default_doc="0 (off)"),
+             Param("trim_omega", "pos", 0.01, "rad/s", "rest: trim a mean |Ω| above this"),
+             Param("trim_v", "pos", 0.005, "m/s", "rest: trim a mean |V_X| above this"),
+             Param("trim_force_N", "pos", 0.1, "N", "rest: the trim pulse's force"),
+             Param("trim_lag_s", "nonneg", 0.0, "s", "rest: the trim pulse this much longer (the fan's lag)"),
+             Param("trim_settle_s", "nonneg", 0.4, "s", "rest: the means start this long after a pulse"),
+             Param("c_tau_s", "nonneg", 0.0, "s", "c filtered with its model ċ = −d m V_X Ω (eq. 2.10), this "
+                   "time constant", default_doc="0 (off: c low-passed with `tau_s`)"),
+             Param("c_resume", "nonneg", 0.0, "kg m²/s", "once c was within `c_tol`, counted as gone up to this",
+                   default_doc="0 (`c_tol`)"),
+             Param("rest_exit", "pos", 2.0, "", "rest → terminal above this many times the rest thresholds and "
+                   "`c_tol`")),
             (LawId.ZERO_VELOCITY,), StopLaw),
 )
 LAW_NAMES = tuple(s.name for s in LAWS)
