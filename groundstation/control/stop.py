@@ -24,6 +24,18 @@ Modes:
   otherwise answer the INS's noise, σ_Ω ≈ 0.04 rad/s, with torques), back to "terminal" above twice those.
 
 c and Ω are low-passed (``tau_s``) for the mode tests: the INS's σ_Ω ≈ 0.04 rad/s alone is σ_c ≈ 0.004.
+
+Options of the fourth round (issue 18; each off by default, ``missions/stop_terminal.toml`` sets them):
+
+* ``c_tau_s`` — c from :meth:`StopLaw.c_filter` (its own model ċ = −d m V_X Ω, eq. 2.10, pulled toward the
+  measured J Ω + d m V_Y) instead of the low-pass;
+* ``c_resume`` — once c has been within ``c_tol``, up to ``c_resume`` still counts as gone (no new scull
+  for a c that the estimate's noise brought back over ``c_tol``);
+* ``rest_exit`` — rest → terminal above this many times the rest thresholds (2 by default);
+* ``"trim"`` (``trim_window_s`` > 0) — in rest the force-free state is constant, so running means of the
+  estimate beat its noise: after ``trim_settle_s`` + ``trim_window_s`` a mean |Ω| > ``trim_omega`` or
+  |V_X| > ``trim_v`` gets one pulse of ``trim_force_N`` whose impulse cancels it (:meth:`StopLaw.trim_impulse`),
+  then rest again — fine corrections of a known momentum instead of requests inside the dead zone.
 """
 from __future__ import annotations
 
