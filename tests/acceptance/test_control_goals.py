@@ -32,10 +32,12 @@ def fly(bench, goal, setting, seed, link):
 TURN_PINS = {(1, "thesis-sim"): (3.38, 1.36, 3.02), (2, "thesis-sim"): (3.18, 1.11, 3.05),
              (1, "f2m-f2m-22k"): (3.16, 1.69, 5.12)}
 # (seed, link): t below 0.1 % of the start (s), |Omega| and |v| over the last 0.5 s of 20 s of stop_terminal
-# (the goal: 12 s, 0.02 rad/s, 0.01 m/s: met by the first three, missed by f2m seed 4 on |v|), as measured by
-# `python benchmarks/bench_control.py --seeds 1-10 --goals stop --settings after --per-seed` (c_tol 0.004, issue 18).
-STOP_PINS = {(1, "f2m-f2m-22k"): (8.40, 0.00589, 0.00527), (2, "f2m-f2m-22k"): (6.96, 0.0103, 0.00736),
-             (1, "thesis-sim"): (10.58, 0.00373, 0.00298), (4, "f2m-f2m-22k"): (9.76, 0.00671, 0.0120)}
+# (the goal: 12 s, 0.02 rad/s, 0.01 m/s: met by all ten seeds on both links; these are the worst seed of each
+# figure on thesis-sim and the slowest on f2m-f2m-22k), as measured by
+# `python benchmarks/bench_control.py --seeds 1-10 --goals stop --settings after --per-seed` (the fourth round's
+# trims and c filter, issue 18).
+STOP_PINS = {(6, "thesis-sim"): (11.58, 0.00415, 0.00308), (7, "thesis-sim"): (10.68, 0.00775, 0.00907),
+             (2, "thesis-sim"): (10.42, 0.0124, 0.00555), (10, "f2m-f2m-22k"): (10.62, 0.0024, 0.00379)}
 
 # (seed, link): the worst corner's closest approach (m) and the time home is first within 0.1 m (s) of
 # waypoints_fast (align_omega 0.3, the third round), as measured by `python benchmarks/bench_control.py
