@@ -90,8 +90,7 @@ class GotoLaw(PhaseLaw):
                  omega: float, k1: float, k2: float, smooth: dict, align_miss: float | None = None,
                  approach_k: float = 0.4, pass_m: float | None = None, stop_vx: float | None = None,
                  align_omega: float | None = None, align_settle_s: float | None = None,
-                 align_min_deg: float | None = None, straight_m: float | None = None,
-                 align_track_deg: float | None = None) -> None:
+                 straight_m: float | None = None) -> None:
         """``smooth``: the smooth heading law's parameters (its spec's defaults), the direct variant's turn
         and hold, flown at this law's ``omega``; ``k1``, ``k2``: law 2.16's gains for the hold and the
         six-step variant's turns; ``align_miss``: see :meth:`_align_tolerance` (None: the alignment
@@ -102,12 +101,8 @@ class GotoLaw(PhaseLaw):
         ``align_settle_s`` (s): the alignment turn (direct variant) counts as stopped below this low-passed |Ω|
         (None: _SmoothTurn.OMEGA_STILL) and as done after this long inside its tolerance (None: SETTLE_S) — the
         move that follows steers, so it need not wait for the turn's last creep in the allocator's dead zone;
-        ``align_min_deg`` (deg): with ``align_miss``, the finest alignment tolerance (None: ``tolerance_deg``);
-        ``straight_m`` (m): a miss after a stop whose part across
-        the heading is within this is corrected by a straight hop, forward or in reverse, without a turn in
-        place (None: off) — see :meth:`_straight_hop`; ``align_track_deg`` (deg): within this of its heading, the
-        alignment turn re-solves that heading every step from where the craft is (None: off) — see
-        :meth:`_track_alignment`."""
+        ``straight_m`` (m): a miss after a stop whose part across the heading is within this is corrected by a
+        straight hop, forward or in reverse, without a turn in place (None: off) — see :meth:`_straight_hop`."""
         super().__init__(vehicle)
         self.waypoints = [list(map(float, w)) for w in waypoints]
         self.variant = variant
@@ -121,8 +116,6 @@ class GotoLaw(PhaseLaw):
         self.align_settle_s = self.SETTLE_S if align_settle_s is None else align_settle_s
         self._settle_s = self.SETTLE_S    # of the current turn
         self.straight_m = straight_m
-        self.align_track = None if align_track_deg is None else math.radians(align_track_deg)
-        self.align_min = self.tol_h if align_min_deg is None else math.radians(align_min_deg)
         self.closest = math.inf           # the estimate's closest approach to the current waypoint (pass_m)
         self.idx = 0
         self.t_mode = 0.0
@@ -195,27 +188,6 @@ class GotoLaw(PhaseLaw):
         dx, dy = turn_displacement(theta_now, hd, self.p)
         return w[0] - dx, w[1] - dy
 
-    def _track_alignment(self, s: State) -> None:
-        """``align_track_deg`` given and the alignment turn within it of its heading: the heading (nose or tail as
-        chosen at the turn's start) re-solved from the craft's present position and heading, the rest of the
-        turn's slide included (:func:`turn_displacement` holds from any point of a turn with c = Π + d P_Y = 0,
-        it integrates ṙ over the heading), and the aim and the tolerance with it.  The heading solved at the
-        turn's start is only as good as the predicted slide (measured: 6 cm off over a 85° turn, 1.7° of
-        bearing on a 2 m leg, a miss of that much at the corner); re-solved near the end it is the bearing
-        of the aim from where the move will start."""
-        if self.align_track is None or abs(self.sub.error(s)) > self.align_track:
-            return
-        th = self.sub.heading
-        for _ in range(3):
-            ax, ay = self._aim(s, th)
-            ox, oy = turn_displacement(s.theta, th, self.p)
-            b = math.atan2(ay - s.y - oy, ax - s.x - ox)
-            th = b if self.dir > 0 else b + math.pi
-        self.sub.heading = s.theta + wrap_pi(th - s.theta)
-        self.aim = self._aim(s, th)
-        if self.align_miss is not None:
-            self.sub.delta = self._align_tolerance(s)
-
     def _align_heading(self, s: State):
         """Heading (and direction) to move to the aim: nose or tail first, whichever turns less.  The direct
         variant includes the slide of this turn and aims the move at the target less the slide of the final
@@ -235,12 +207,12 @@ class GotoLaw(PhaseLaw):
         """Heading tolerance (rad) of the alignment turn (direct variant, ``align_miss`` given): the move may miss
         the aim sideways by ``align_miss`` × the position tolerance, so a short correction needs only a coarse
         alignment (a small turn in place ends in the allocator's dead zone and can take many seconds); never
-        finer than ``align_min_deg`` (``tolerance_deg`` unless given), never coarser than ALIGN_TOL_MAX."""
+        finer than ``tolerance_deg``, never coarser than ALIGN_TOL_MAX."""
         ax, ay = self.aim
         dist = math.hypot(ax - s.x, ay - s.y)
         miss = self.align_miss * self.tol
         coarse = math.asin(min(1.0, miss / dist)) if dist > 0 else math.pi
-        return max(self.align_min, min(self.ALIGN_TOL_MAX, coarse))
+        return max(self.tol_h, min(self.ALIGN_TOL_MAX, coarse))
 
     def _straight_hop(self, s: State) -> bool:
         """``straight_m`` given: if the aim's offset across the heading is within it, set up a move straight to it
@@ -310,8 +282,6 @@ class GotoLaw(PhaseLaw):
                     self.sub = self._turn_law(self._align_heading(s), align=True)
                     if self.variant == "direct" and self.align_miss is not None:
                         self.sub.delta = self._align_tolerance(s)
-                if self.variant == "direct":
-                    self._track_alignment(s)
                 if self._settled_turn(t, s):
                     self._go("move", t)
                     continue

@@ -201,12 +201,8 @@ LAWS = (
                    "low-passed |Ω|", default_doc="0.05"),
              Param("align_settle_s", "nonneg", None, "s", "direct: … and as done after this long inside its "
                    "tolerance", default_doc="0.5"),
-             Param("align_min_deg", "pos", None, "deg", "direct, with `align_miss`: the finest alignment "
-                   "tolerance", default_doc="`tolerance_deg`"),
              Param("straight_m", "pos", None, "m", "direct: a miss after a stop within this across the heading is "
                    "corrected by a straight hop (forward or reverse), no turn in place", default_doc="off"),
-             Param("align_track_deg", "pos", None, "deg", "direct: within this of its heading, the alignment "
-                   "turn re-solves that heading from where the craft is", default_doc="off"),
              _gain("k1", 1.0, "F_X gain of law 2.16 (hold, six_step turns)"),
              _gain("k2", 2.5, "F_Y gain of law 2.16")),
             (LawId.GOTO,), _goto),
