@@ -38,12 +38,13 @@ STOP_PINS = {(1, "f2m-f2m-22k"): (8.40, 0.00589, 0.00527), (2, "f2m-f2m-22k"): (
              (1, "thesis-sim"): (10.58, 0.00373, 0.00298), (4, "f2m-f2m-22k"): (9.76, 0.00671, 0.0120)}
 
 # (seed, link): the worst corner's closest approach (m) and the time home is first within 0.1 m (s) of
-# waypoints_fast (align_omega 0.3, the third round), as measured by `python benchmarks/bench_control.py
-# --seeds 1-10 --goals waypoints --settings after --per-seed` (the goal: 0.1 m, 60 s: met by 10/10 seeds on
-# thesis-sim, 8/10 on f2m-f2m-22k; these are the met seeds with the slowest home on each link).  The 'before'
+# waypoints_fast (align_omega 0.3, the third round; straight_m 0.05 and align_miss 0.5, the fourth), as measured
+# by `python benchmarks/bench_control.py --seeds 1-10 --goals waypoints --settings after --per-seed` (the goal:
+# 0.1 m, 60 s: met by 9/10 seeds on thesis-sim, 10/10 on f2m-f2m-22k; these are the met seeds with the slowest
+# home on each link).  The 'before'
 # mission (waypoints.toml) is not flown beside them: it reaches home within 60 s on no seed of 1-10 on either
 # link, and a 90 s run is the suite's longest.
-WAYPOINT_PINS = {(2, "thesis-sim"): (0.0493, 59.66), (6, "f2m-f2m-22k"): (0.0639, 59.78)}
+WAYPOINT_PINS = {(3, "thesis-sim"): (0.0696, 57.82), (6, "f2m-f2m-22k"): (0.0639, 58.34)}
 
 
 @pytest.mark.parametrize("seed, link", sorted(WAYPOINT_PINS))

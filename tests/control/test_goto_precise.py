@@ -33,3 +33,21 @@ def test_a_miss_too_far_across_still_turns(vehicle):
     assert law.mode == "align"
     law, _ = _at_point(vehicle, [1.01, 0.12], here, straight_m=0.15)  # 0.01 m along: nothing to hop
     assert law.mode == "align"
+
+
+# f2m-f2m-22k with delay compensation, seed 4: waypoints_fast's worst corner (m) and time home (s), as measured by
+# `python benchmarks/bench_control.py --goals waypoints --seeds 1-10 --settings after --per-seed` on this branch.
+# Without straight_m and align_miss (the third round's mission) this seed never gets home within the 80 s of the
+# goto phase: the stop at (-1, -1) ends 0.225 m from it and three corrections by turns in place follow.
+F2M_SEED_4 = (0.0738, 51.80)
+
+
+def test_waypoints_fast_gets_home_on_the_slow_link():
+    from groundstation.sweep.engine import study_figures
+    from groundstation.sweep.figures import WAYPOINT_GOAL
+
+    settings = {"fidelity": "real", "link_profile": "f2m-f2m-22k", "delay_compensation": True}
+    fig = study_figures([("s4", "waypoints_fast", settings, 4)], "control_goals", 1)["s4"]
+    corner, home = F2M_SEED_4
+    assert fig["corner_m"] <= corner + 0.001 and fig["home_s"] <= home + 0.05
+    assert fig["corner_m"] <= WAYPOINT_GOAL["corner_m"] and fig["home_s"] <= WAYPOINT_GOAL["home_s"]
