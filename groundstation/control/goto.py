@@ -89,7 +89,8 @@ class GotoLaw(PhaseLaw):
     def __init__(self, vehicle, waypoints, variant: str, tolerance_m: float, tolerance_deg: float, speed: float,
                  omega: float, k1: float, k2: float, smooth: dict, align_miss: float | None = None,
                  approach_k: float = 0.4, pass_m: float | None = None, stop_vx: float | None = None,
-                 align_omega: float | None = None, align_settle_s: float | None = None) -> None:
+                 align_omega: float | None = None, align_settle_s: float | None = None,
+                 straight_m: float | None = None) -> None:
         """``smooth``: the smooth heading law's parameters (its spec's defaults), the direct variant's turn
         and hold, flown at this law's ``omega``; ``k1``, ``k2``: law 2.16's gains for the hold and the
         six-step variant's turns; ``align_miss``: see :meth:`_align_tolerance` (None: the alignment
@@ -99,7 +100,9 @@ class GotoLaw(PhaseLaw):
         ``V_SETTLED``) — the turn that follows takes the rest of Ω and V_Y; ``align_omega`` (rad/s),
         ``align_settle_s`` (s): the alignment turn (direct variant) counts as stopped below this low-passed |Ω|
         (None: _SmoothTurn.OMEGA_STILL) and as done after this long inside its tolerance (None: SETTLE_S) — the
-        move that follows steers, so it need not wait for the turn's last creep in the allocator's dead zone."""
+        move that follows steers, so it need not wait for the turn's last creep in the allocator's dead zone;
+        ``straight_m`` (m): a miss after a stop whose part across the heading is within this is corrected by a
+        straight hop, forward or in reverse, without a turn in place (None: off) — see :meth:`_straight_hop`."""
         super().__init__(vehicle)
         self.waypoints = [list(map(float, w)) for w in waypoints]
         self.variant = variant
@@ -112,6 +115,7 @@ class GotoLaw(PhaseLaw):
         self.align_omega = align_omega
         self.align_settle_s = self.SETTLE_S if align_settle_s is None else align_settle_s
         self._settle_s = self.SETTLE_S    # of the current turn
+        self.straight_m = straight_m
         self.closest = math.inf           # the estimate's closest approach to the current waypoint (pass_m)
         self.idx = 0
         self.t_mode = 0.0
@@ -209,6 +213,23 @@ class GotoLaw(PhaseLaw):
         miss = self.align_miss * self.tol
         coarse = math.asin(min(1.0, miss / dist)) if dist > 0 else math.pi
         return max(self.tol_h, min(self.ALIGN_TOL_MAX, coarse))
+
+    def _straight_hop(self, s: State) -> bool:
+        """``straight_m`` given: if the aim's offset across the heading is within it, set up a move straight to it
+        along the body axis (forward if ahead, reverse — the fan's reversed thrust, law 2.30 — if behind) and say
+        so; a turn in place for a miss of a few tenths of a metre costs seconds and slides the craft
+        J/(m d) ≈ 11.5 cm per radian (:func:`turn_displacement`), more than it corrects."""
+        if self.straight_m is None or self.variant != "direct":
+            return False
+        ax, ay = self._aim(s, s.theta)
+        ex, ey = ax - s.x, ay - s.y
+        along = ex * math.cos(s.theta) + ey * math.sin(s.theta)
+        across = -ex * math.sin(s.theta) + ey * math.cos(s.theta)
+        if abs(across) > self.straight_m or abs(along) <= 0.5 * self.tol:   # too far across, or nothing to hop
+            return False
+        self.dir = 1.0 if along >= 0 else -1.0
+        self.aim = (ax, ay)
+        return True
 
     def set_waypoints(self, waypoints) -> None:
         """A new waypoint list (validated, as the registry's ``waypoints``), flown from its first waypoint from
@@ -309,6 +330,8 @@ class GotoLaw(PhaseLaw):
                 at_rest_here = dist <= self.tol and (hd is None or abs(wrap_pi(s.theta - hd)) <= self.tol_h)
                 if self._passed(s) or at_rest_here:
                     self._next(t, s)
+                elif self._straight_hop(s):
+                    self._go("move", t)
                 else:
                     self._go("align", t)
                 continue
