@@ -150,5 +150,6 @@ def test_law_ids_match_the_dialect():
            for en in enum.iter("entry")]
     assert xml == list(HOVER_LAW)                    # the XML's enum is the spec's, descriptions included
     assert [(int(m), m.name) for m in LawId] == [(v, n) for v, n, _ in HOVER_LAW]
-    used = {i for s in LAWS for i in s.link_ids}     # every law id but NONE is some law's
-    assert used == set(LawId) - {LawId.NONE}
+    used = {i for s in LAWS for i in s.link_ids}     # every law id is some law's (NONE: law "idle", no force)
+    assert used == set(LawId)
+    assert next(s for s in LAWS if LawId.NONE in s.link_ids).name == "idle"
