@@ -260,36 +260,6 @@ class FirstOrderLowPass:
         return self.y
 
 
-class HoldIntegral:
-    """The hold's integral action of the fast heading law (``k_i_hold``, 1/s²): a rate reference
-    −k_i ∫ w θ̂ dt (rad/s) added to the braking curve's, the error weighed by the hold weight w (0 in the turn,
-    so nothing winds up there), clipped at ``limit`` (rad/s, the hold's rate scale k_hold·hold_deg; 0: no clip)
-    by holding the integral there.  Ours: the allocator's 0.05 N dead zone (§6.1.1) swallows the rate servo's
-    request for a standing error below ≈ 0.3° (on the cone's edge |F_Y| ≤ 0.05 sin 23° N ≈ 0.02 N), which
-    the integral grows until it is served.  With F_Y = J k_ω (Ω − Ω_ref)/d and Ω_ref = −k θ̂ − k_i ∫θ̂ the
-    hold is s³ + k_ω s² + k_ω k s + k_ω k_i, stable (Routh) for k_i < k_ω k.  The integral is the trapezoid
-    rule over the calls' times (the first call only starts it); k_i = 0 (the default) gives 0 exactly."""
-
-    __slots__ = ("k_i", "limit", "t", "e", "integral")
-
-    def __init__(self, k_i: float, limit: float = 0.0) -> None:
-        self.k_i, self.limit = float(k_i), float(limit)
-        self.t = None
-        self.e = 0.0
-        self.integral = 0.0
-
-    def rate(self, t: float, e: float) -> float:
-        if self.k_i <= 0.0:
-            return 0.0
-        if self.t is not None:
-            self.integral += 0.5 * (e + self.e) * max(t - self.t, 0.0)
-            if self.limit > 0.0:
-                cap = self.limit / self.k_i
-                self.integral = max(-cap, min(cap, self.integral))
-        self.t, self.e = t, e
-        return -self.k_i * self.integral
-
-
 class RateServo:
     """The force of our fast heading law (and of the stop law's terminal modes) for an angular-velocity reference Ω_ref (rad/s), and the
     fan side it keeps (+1 forward, −1 reverse) between calls:
@@ -360,8 +330,7 @@ class FastHeadingLaw(PhaseLaw):
       the turn's curve can end steeply (k large: its lag α/k small, the last degrees fast) while the hold keeps
       a well-damped position loop (with k_ω_hold: s² + k_ω s + k_ω k); the hold weight's rate scale is
       k_hold·hold_deg;
-    * ``reverse_below_N``: see :class:`RateServo` (no fan reversal for small reverse requests);
-    * ``k_i_hold`` > 0 (1/s²): the hold's integral action, :class:`HoldIntegral` (the dead zone's standing error).
+    * ``reverse_below_N``: see :class:`RateServo` (no fan reversal for small reverse requests).
     ``mode`` is always "track"; ``inside`` tells whether |θ̂| ≤ δ.
     """
 
@@ -373,21 +342,14 @@ class FastHeadingLaw(PhaseLaw):
                  f_rev_lat: float, latch_deg: float, side_hysteresis_N: float, omega_tau_s: float = 0.0,
                  vx_band: float = 0.0, hold_deg: float = 0.0,
                  k_omega_hold: float | None = None, k_hold: float | None = None,
-                 reverse_below_N: float = 0.0, k_i_hold: float = 0.0, omega_lp_torque: float = 0.0,
-                 omega_lp_torque_tau_s: float = 0.0, hold_rate_band: float = 0.0) -> None:
+                 reverse_below_N: float = 0.0) -> None:
         super().__init__(vehicle)
         self.k_hold = k if k_hold is None else k_hold
-        self.hold_integral = HoldIntegral(k_i_hold, self.k_hold * math.radians(hold_deg))
         self._w = 0.0
         self.heading = heading
         self.delta = math.radians(tolerance_deg)
         self.k, self.omega, self.alpha, self.k_omega = k, omega, alpha, k_omega
         self.omega_lp = FirstOrderLowPass(omega_tau_s)
-        self.omega_lp_torque = float(omega_lp_torque)
-        self._f = (0.0, 0.0)
-        self._fy_lag = FirstOrderLowPass(omega_lp_torque_tau_s)
-        self._fy_lag_t = 0.0
-        self.hold_rate_band = hold_rate_band
         self.hold = math.radians(hold_deg)
         self.k_omega_hold = k_omega if k_omega_hold is None else k_omega_hold
         self.latch = math.radians(latch_deg)
@@ -406,16 +368,12 @@ class FastHeadingLaw(PhaseLaw):
                 e = wrap_pi(e)
         return e
 
-    def force(self, s: State, t: float = 0.0) -> tuple[float, float]:
+    def force(self, s: State) -> tuple[float, float]:
         err = self.error(s)
         self._err = err
         self.inside = abs(wrap_pi(err)) <= self.delta
         k = self.k + self._w * (self.k_hold - self.k)
         om_ref = braking_rate_reference(err, k, self.alpha, self.omega)
-        if self.hold_integral.k_i > 0.0:
-            om_ref += self.hold_integral.rate(t, self._w * err)
-        if self.hold_rate_band > 0.0:
-            s = replace(s, omega=om_ref + band_excess(s.omega - om_ref, self._w * self.hold_rate_band))
         return self.servo.force(s, om_ref)
 
     def hold_weight(self, err: float, omega: float = 0.0) -> float:
@@ -431,25 +389,7 @@ class FastHeadingLaw(PhaseLaw):
     def step(self, t: float, s: State) -> ControlOutput:
         w = self._w = self.hold_weight(wrap_pi(s.theta - self.heading), s.omega)
         if self.omega_lp.tau > 0.0:
-            if self.omega_lp_torque > 0.0 and self.omega_lp.t is not None:
-                self.omega_lp.y += w * self.omega_lp_torque * self.torque_rate_step(t - self.omega_lp.t)
             om = self.omega_lp.update(t, s.omega)
             s = replace(s, omega=s.omega + w * (om - s.omega))
         self.servo.k_omega = self.k_omega + w * (self.k_omega_hold - self.k_omega)
-        self._f = self.force(s, t)
-        return self.out(*self._f)
-
-    def torque_rate_step(self, dt: float) -> float:
-        """The change of Ω (rad/s) over ``dt`` (s) that the last force asked makes: Π̇ = −d F_Y (eq. 2.10,
-        third line), nothing if the force lies in the allocator's dead zone (§6.1.1: |F| ≤ 0.05 N gives no
-        thrust).  With ``omega_lp_torque`` the low-pass of Ω is moved by it before it filters the estimate's
-        Ω (times that factor), so that the filter smooths the gyro's noise but does not lag the law's own
-        torque (with the factor 1 and a believed torque, the filter's lag acts on the noise and the unmodelled
-        part only)."""
-        fx, fy = self._f
-        if math.hypot(fx, fy) <= RateServo.DEAD_ZONE_N:
-            fy = 0.0
-        if self._fy_lag.tau > 0.0:
-            fy = self._fy_lag.update(self._fy_lag_t + dt if self._fy_lag.t is not None else 0.0, fy)
-            self._fy_lag_t = self._fy_lag.t
-        return -self.p.d * fy * max(dt, 0.0) / self.p.J
+        return self.out(*self.force(s))

@@ -137,15 +137,6 @@ _FAST = (
           default_doc="`k`"),
     Param("reverse_below_N", "nonneg", 0.0, "N", "reverse thrust only for F_X requests below −this (else the "
           "request goes on the forward cone's edge)", default_doc="0 (any F_X < 0)"),
-    Param("k_i_hold", "nonneg", 0.0, "1/s²", "the hold's integral action: Ω_ref −= this × ∫ w θ̂ dt (w the hold "
-          "weight; clipped at k_hold × `hold_deg`), < k_omega_hold × k_hold", default_doc="0 (off)"),
-    Param("omega_lp_torque", "nonneg", 0.0, "", "the low-pass of Ω (`omega_tau_s`) is moved by this × the Ω change "
-          "the last asked torque makes (−d F_Y Δt/J) before it filters (1: no lag on the law's own torque)",
-          default_doc="0 (off)"),
-    Param("omega_lp_torque_tau_s", "nonneg", 0.0, "s", "`omega_lp_torque`'s F_Y lags the asked one with this "
-          "time constant (the fan's spin-up)", default_doc="0 (none)"),
-    Param("hold_rate_band", "nonneg", 0.0, "rad/s", "in the hold (`hold_deg`) the rate servo leaves |Ω − Ω_ref| up "
-          "to this alone (no force for the gyro's noise)", default_doc="0 (off)"),
 ) + _rate_servo("k1", 6.0, 6.0, 10.0, 0.5, 0.1)
 
 
