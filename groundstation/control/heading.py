@@ -241,8 +241,10 @@ def band_excess(x: float, band: float) -> float:
 class FirstOrderLowPass:
     """y ← y + (1 − e^(−Δt/τ)) (u − y), the exact discretisation of τ ẏ = u − y for a held input, Δt from the
     calls' times (the first call returns its input; τ = 0: no filtering).  Ours: the fast heading law's
-    ``omega_tau_s`` smooths the estimate's Ω, whose white gyro noise the inverse of eq. 6.2 amplifies 2.1× in
-    σ (:func:`groundstation.ins.equations.gyro_model_inverse_noise_gain`) to undo a lag of about 10 ms."""
+    ``omega_tau_s`` smooths the estimate's Ω, whose white gyro noise the inverse of eq. 6.2 amplifies 4.4× in
+    σ per sample (its variance gain :func:`groundstation.ins.equations.gyro_model_inverse_noise_gain`, 19.5) to
+    undo a lag of about 10 ms; the range EKF's ``rate_mean_samples`` (the mean of its last samples) removes
+    most of that before the law sees it."""
 
     __slots__ = ("tau", "t", "y")
 

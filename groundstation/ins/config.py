@@ -82,6 +82,9 @@ DEFAULTS: dict = {
     # squared of the inverse of eq. 6.2, the velocity's rest_velocity_sigma_mps^2
     "rest_s": 0.0,
     "rest_velocity_sigma_mps": 0.002,
+    # the EKF's angular-rate output: the mean of this many of the last (bias-corrected) gyro samples
+    # (1: the last sample); the heading and the filter itself are not changed
+    "rate_mean_samples": 1,
     "range_sigma_m": 0.02,
     "range_gate_sigma": 4.0,
     "cone_angle_model": True,         # raw ranges carry the eq. 5.7 cone-angle error: predict it

@@ -95,6 +95,8 @@ class RangeEkfChain:
         self.ny = 0.0
         self.n_states = N_BASE + 2 if cfg["nav_accel_states"] else N_BASE
         self.w_prev = om0        # the initial rate until the first gyro sample (issue 15)
+        self.rate_n = int(cfg["rate_mean_samples"])
+        self.gz_hist = ()        # the last rate_mean_samples gyro samples (rate_mean_samples > 1)
         self.fx_prev = 0.0
         self.fy_prev = 0.0
         self.aligned = initial is not None
@@ -136,6 +138,8 @@ class RangeEkfChain:
     def step(self, t, dt, ax, ay, gz, saturated, mag) -> None:
         cfg = self.cfg
         w = gz - self.bg
+        if self.rate_n > 1:
+            self.gz_hist = (self.gz_hist + (gz,))[-self.rate_n:]
         Fx = ax - self.bax
         Fy = ay - self.bay
         if dt is None:
@@ -352,12 +356,22 @@ class RangeEkfChain:
     def snapshot(self):
         return (self.t, self.th, self.vx, self.vy, self.x, self.y, self.bg, self.bax, self.bay,
                 self.w_prev, self.fx_prev, self.fy_prev, self.aligned, self.mag_count, self.sat, self.kf.P,
-                self.nx, self.ny)
+                self.nx, self.ny, self.gz_hist)
 
     def restore(self, s) -> None:
         (self.t, self.th, self.vx, self.vy, self.x, self.y, self.bg, self.bax, self.bay,
          self.w_prev, self.fx_prev, self.fy_prev, self.aligned, self.mag_count, self.sat, self.kf.P,
-         self.nx, self.ny) = s
+         self.nx, self.ny, self.gz_hist) = s
+
+    def rate(self) -> float:
+        """The angular-rate output (rad/s): the last bias-corrected gyro sample, or with ``rate_mean_samples``
+        n > 1 the mean of the last n samples less the bias.  Ours: the compensated rate (inverse of eq. 6.2)
+        carries one sample's noise, 4.4x the variance of the raw gyro's (the sum of its squared taps), most of
+        it at high frequency, and a 50 Hz controller that reads one sample of every ~3 aliases all of it; the
+        heading integrates every sample regardless.  The mean of n samples lags by (n − 1)/2 samples."""
+        if self.rate_n > 1 and self.gz_hist:
+            return sum(self.gz_hist) / len(self.gz_hist) - self.bg
+        return self.w_prev
 
     @property
     def nav_accel(self) -> tuple[float, float]:
@@ -381,5 +395,5 @@ class RangeEkfChain:
         valid = bool(self.aligned and self.t is not None and np.all(np.isfinite(P))
                      and math.isfinite(self.th) and P[RX, RX] < 1.0 and P[RY, RY] < 1.0)
         return output_at_reference_point(self.t if self.t is not None else 0.0, self.th, self.vx, self.vy,
-                                         self.x, self.y, self.w_prev, self.geom.imu_mount, self.bg,
+                                         self.x, self.y, self.rate(), self.geom.imu_mount, self.bg,
                                          (self.bax, self.bay), P[:N_BASE, :N_BASE].copy(), valid)
