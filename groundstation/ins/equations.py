@@ -140,7 +140,8 @@ def gyro_model_inverse_dc_gain() -> float:
 
     What the heading sees of white gyro noise: the heading integrates the rate, so over many samples the FIR's
     noise enters it with this gain (variance gain its square, 0.914), not with the sum of the squared taps of
-    :func:`gyro_model_inverse_noise_gain` (4.4), which is what one compensated rate sample carries."""
+    :func:`gyro_model_inverse_noise_gain` (19.5, 4.4x in sigma), which is what one compensated rate sample
+    carries."""
     return (1.0 + params.GYRO_MODEL_A1 + params.GYRO_MODEL_A2) / params.GYRO_MODEL_B0
 
 
