@@ -73,8 +73,8 @@ DEFAULTS: dict = {
     "nav_accel_walk": 1e-5,                                            # (m/s^2)^2/s
     "nav_accel_sigma0_mps2": 0.2,                                      # initial sigma, m/s^2 (~1.2 deg)
     # how the inverse of eq. 6.2 scales the white gyro noise in the heading's process noise: "taps" (the sum of
-    # its squared taps, 4.4: one compensated sample's variance) or "dc" (its DC gain squared, 0.914: what the
-    # integrated heading sees)
+    # its squared taps, 19.5: one compensated sample's variance, 4.4x in sigma) or "dc" (its DC gain squared,
+    # 0.914: what the integrated heading sees)
     "gyro_heading_noise_gain": "taps",
     # the craft is known to be still (on its skirt, held by ground friction until the lift has inflated it)
     # for the first rest_s seconds of the INS: a zero angular-rate and zero-velocity measurement every sample
