@@ -142,24 +142,14 @@ def test_hold_settings_default_off(vehicle):
         assert a.step(0.02 * i, s).fx == b.step(0.02 * i, s).fx
 
 
-def test_turn_fast_meets_the_turn_goal_on_tuning_seeds_and_the_rest_alignment_is_why():
+def test_turn_fast_meets_the_turn_goal_on_tuning_seeds_and_the_rest_alignment_is_why(fly_turn_fast):
     """Lockstep through the sweep engine (the runs of benchmarks/bench_control.py): missions/turn_fast.toml on
     two tuning seeds, one per link (thesis-sim seed 12; f2m-f2m-22k with delay compensation, seed 15, goal
     1.5x), meets the whole turn goal; the same runs without the EKF's rest alignment (rest_s 0) have an
     estimate at least 1.5x worse over the hold."""
-    from groundstation.sweep.engine import study_figures
-    from groundstation.sweep.figures import SLOW_LINK_FACTOR, TURN_GOAL
-
-    base = {"fidelity": "real", "delay_compensation": True, "duration": 16.3}    # 1.5 s still + 14.8 s
-    runs = {("thesis-sim", 12): 1.0, ("f2m-f2m-22k", 15): SLOW_LINK_FACTOR}
-    jobs = []
-    for (prof, seed) in runs:
-        jobs.append(((prof, seed, "shipped"), "turn_fast", {**base, "link_profile": prof}, seed))
-        jobs.append(((prof, seed, "no_rest"), "turn_fast", {**base, "link_profile": prof,
-                                                             "control.ins.rest_s": 0.0}, seed))
-    figs = study_figures(jobs, "control_goals", 2)
-    for (prof, seed), f in runs.items():
+    runs = (("thesis-sim", 12), ("f2m-f2m-22k", 15))
+    figs = fly_turn_fast(runs, {"shipped": {}, "no_rest": {"control.ins.rest_s": 0.0}})
+    for prof, seed in runs:
         got = figs[(prof, seed, "shipped")]
-        for key, limit in TURN_GOAL.items():
-            assert got[key] <= limit * f, (prof, seed, key, got[key])
+        assert fly_turn_fast.meets(got, prof), (prof, seed, got)
         assert figs[(prof, seed, "no_rest")]["est_rms_deg"] >= 1.5 * got["est_rms_deg"]

@@ -85,28 +85,14 @@ def test_turn_figures_count_from_the_turn_phase_start():
 MET = (("thesis-sim", 14), ("f2m-f2m-22k", 16), ("f2m-f2m-22k", 20))
 
 
-def test_turn_fast_meets_the_turn_goal_where_the_third_round_missed():
+def test_turn_fast_meets_the_turn_goal_where_the_third_round_missed(fly_turn_fast):
     """Lockstep through the sweep engine (the runs of benchmarks/bench_control.py), the turn's figures from
     the turn phase's start; the same runs with the fan allowed to reverse (reverse_below_N 0) miss it on at
     least one of them."""
-    from groundstation.sweep.engine import study_figures
-    from groundstation.sweep.figures import SLOW_LINK_FACTOR, TURN_GOAL
-
-    base = {"fidelity": "real", "delay_compensation": True, "duration": 16.3}
-    jobs = []
+    figs = fly_turn_fast(MET, {"shipped": {}, "reverse": {"reverse_below_N": 0.0}})
     for prof, seed in MET:
-        jobs.append(((prof, seed, "shipped"), "turn_fast", {**base, "link_profile": prof}, seed))
-        jobs.append(((prof, seed, "reverse"), "turn_fast", {**base, "link_profile": prof,
-                                                            "reverse_below_N": 0.0}, seed))
-    figs = study_figures(jobs, "control_goals", 2)
-
-    def meets(prof, seed, what):
-        f = 1.0 if prof == "thesis-sim" else SLOW_LINK_FACTOR
-        return all(figs[(prof, seed, what)][k] <= v * f for k, v in TURN_GOAL.items())
-
-    for prof, seed in MET:
-        assert meets(prof, seed, "shipped"), (prof, seed, figs[(prof, seed, "shipped")])
-    assert not all(meets(prof, seed, "reverse") for prof, seed in MET)
+        assert fly_turn_fast.meets(figs[(prof, seed, "shipped")], prof), (prof, seed, figs[(prof, seed, "shipped")])
+    assert not all(fly_turn_fast.meets(figs[(prof, seed, "reverse")], prof) for prof, seed in MET)
 
 
 def test_the_craft_is_still_and_the_fan_off_during_the_still_phase(tmp_path):
