@@ -366,7 +366,7 @@ class RangeEkfChain:
     def rate(self) -> float:
         """The angular-rate output (rad/s): the last bias-corrected gyro sample, or with ``rate_mean_samples``
         n > 1 the mean of the last n samples less the bias.  Ours: the compensated rate (inverse of eq. 6.2)
-        carries one sample's noise, 4.4x the variance of the raw gyro's (the sum of its squared taps), most of
+        carries one sample's noise, 19.5x the variance of the raw gyro's (the sum of its squared taps), most of
         it at high frequency, and a 50 Hz controller that reads one sample of every ~3 aliases all of it; the
         heading integrates every sample regardless.  The mean of n samples lags by (n − 1)/2 samples."""
         if self.rate_n > 1 and self.gz_hist:
