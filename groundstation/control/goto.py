@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 
 from . import laws
-from .heading import HybridHeadingLaw, smooth_heading_force
+from .heading import HybridHeadingLaw, cone_force, smooth_heading_force
 from .phase import TABLE_6_2_K2, TABLE_6_3_BETA, TABLE_6_3_K2, PhaseLaw
 from .spec import LawId
 from .state import ControlOutput, State, wrap_pi
@@ -43,14 +43,22 @@ def turn_displacement(theta0: float, theta1: float, p) -> tuple[float, float]:
 
 class _SmoothTurn:
     """The smooth heading law as a turn-in-place primitive with the same interface as HybridHeadingLaw;
-    ``gains`` are the smooth law's parameters (:func:`~.heading.smooth_heading_force`)."""
+    ``gains`` are the smooth law's parameters (:func:`~.heading.smooth_heading_force`).
+
+    ``reverse_below_N`` > 0 (N): an F_X request of at least −reverse_below_N is served forward on the edge of
+    the rudder's cone (F_X = max(F_X, |F_Y| cot CONE_DEG), F_Y as asked, :func:`~.heading.cone_force`; then |F|
+    clipped at the law's ``f_max``), a request below it as asked: the fan does not reverse for the small F_X
+    of the sculling, whose reversals cost the reversing ESC's 150 ms brake and the shaft's spin-up (§4.2.1), the
+    fast law's ``reverse_below_N`` (:class:`~.heading.RateServo`).  0: the force as the smooth law asks."""
 
     OMEGA_STILL = 0.05      # rad/s: |Ω| (low-passed) below which the turn counts as stopped
     TAU_S = 0.25            # s: time constant of that low-pass (the INS's Ω is noisy, σ ≈ 0.04 rad/s)
+    CONE_DEG = 23.0         # deg: the rudder's cone (eq. 4.3's reach; the fast law's default ``cone_deg``)
 
-    def __init__(self, p, heading, tol_rad, gains, omega_still: float | None = None):
+    def __init__(self, p, heading, tol_rad, gains, omega_still: float | None = None, reverse_below_N: float = 0.0):
         self.p, self.heading, self.delta, self.gains = p, heading, tol_rad, gains
         self.omega_still = self.OMEGA_STILL if omega_still is None else omega_still
+        self.reverse_below_N = reverse_below_N
         self.mode = "turn"
         self._t = None
         self._om = 0.0
@@ -68,6 +76,11 @@ class _SmoothTurn:
         still = abs(self._om) < self.omega_still
         self.mode = "stop" if abs(self.error(s)) <= self.delta and still else "turn"
         fx, fy = smooth_heading_force(s, self.p, self.heading, **self.gains)
+        if self.reverse_below_N > 0.0 and fx >= -self.reverse_below_N:
+            fx, fy = cone_force(fx, fy, math.radians(self.CONE_DEG), -1.0)
+            f, f_max = math.hypot(fx, fy), self.gains["f_max"]
+            if f_max > 0 and f > f_max:
+                fx, fy = fx * f_max / f, fy * f_max / f
         return ControlOutput(fx, fy, LawId.HEADING, self.mode)
 
 
@@ -90,7 +103,7 @@ class GotoLaw(PhaseLaw):
                  omega: float, k1: float, k2: float, smooth: dict, align_miss: float | None = None,
                  approach_k: float = 0.4, pass_m: float | None = None, stop_vx: float | None = None,
                  align_omega: float | None = None, align_settle_s: float | None = None,
-                 straight_m: float | None = None) -> None:
+                 straight_m: float | None = None, turn_reverse_below_N: float = 0.0) -> None:
         """``smooth``: the smooth heading law's parameters (its spec's defaults), the direct variant's turn
         and hold, flown at this law's ``omega``; ``k1``, ``k2``: law 2.16's gains for the hold and the
         six-step variant's turns; ``align_miss``: see :meth:`_align_tolerance` (None: the alignment
@@ -102,7 +115,9 @@ class GotoLaw(PhaseLaw):
         (None: _SmoothTurn.OMEGA_STILL) and as done after this long inside its tolerance (None: SETTLE_S) — the
         move that follows steers, so it need not wait for the turn's last creep in the allocator's dead zone;
         ``straight_m`` (m): a miss after a stop whose part across the heading is within this is corrected by a
-        straight hop, forward or in reverse, without a turn in place (None: off) — see :meth:`_straight_hop`."""
+        straight hop, forward or in reverse, without a turn in place (None: off) — see :meth:`_straight_hop`;
+        ``turn_reverse_below_N`` (N): the direct variant's turns in place serve F_X requests of at least −this
+        forward, on the rudder cone's edge (0: off) — see :class:`_SmoothTurn`."""
         super().__init__(vehicle)
         self.waypoints = [list(map(float, w)) for w in waypoints]
         self.variant = variant
@@ -116,6 +131,7 @@ class GotoLaw(PhaseLaw):
         self.align_settle_s = self.SETTLE_S if align_settle_s is None else align_settle_s
         self._settle_s = self.SETTLE_S    # of the current turn
         self.straight_m = straight_m
+        self.turn_reverse_below_N = turn_reverse_below_N
         self.closest = math.inf           # the estimate's closest approach to the current waypoint (pass_m)
         self.idx = 0
         self.t_mode = 0.0
@@ -177,7 +193,8 @@ class GotoLaw(PhaseLaw):
         if self.variant == "six_step":
             return HybridHeadingLaw(self.p, heading, math.degrees(self.tol_h), "bang_bang", omega=self.omega,
                                     k1=self.k1, k2=self.k2)
-        return _SmoothTurn(self.p, heading, self.tol_h, self.smooth, self.align_omega if align else None)
+        return _SmoothTurn(self.p, heading, self.tol_h, self.smooth, self.align_omega if align else None,
+                           self.turn_reverse_below_N)
 
     def _aim(self, s: State, theta_now: float):
         """Where to stop before the final turn: the target, less the turn's slide (direct variant)."""

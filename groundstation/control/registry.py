@@ -207,6 +207,9 @@ LAWS = (
                    "tolerance", default_doc="0.5"),
              Param("straight_m", "pos", None, "m", "direct: a miss after a stop within this across the heading is "
                    "corrected by a straight hop (forward or reverse), no turn in place", default_doc="off"),
+             Param("turn_reverse_below_N", "nonneg", 0.0, "N", "direct: the turns in place serve F_X requests "
+                   "of at least −this forward, on the rudder cone's edge (the fan does not reverse)",
+                   default_doc="0 (off)"),
              _gain("k1", 1.0, "F_X gain of law 2.16 (hold, six_step turns)"),
              _gain("k2", 2.5, "F_Y gain of law 2.16")),
             (LawId.GOTO,), _goto),
