@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 
 from . import laws
-from .heading import HybridHeadingLaw, cone_force, smooth_heading_force
+from .heading import FastHeadingLaw, HybridHeadingLaw, RateServo, cone_force, smooth_heading_force
 from .phase import TABLE_6_2_K2, TABLE_6_3_BETA, TABLE_6_3_K2, PhaseLaw
 from .spec import LawId
 from .state import ControlOutput, State, wrap_pi
@@ -49,16 +49,28 @@ class _SmoothTurn:
     the rudder's cone (F_X = max(F_X, |F_Y| cot CONE_DEG), F_Y as asked, :func:`~.heading.cone_force`; then |F|
     clipped at the law's ``f_max``), a request below it as asked: the fan does not reverse for the small F_X
     of the sculling, whose reversals cost the reversing ESC's 150 ms brake and the shaft's spin-up (§4.2.1), the
-    fast law's ``reverse_below_N`` (:class:`~.heading.RateServo`).  0: the force as the smooth law asks."""
+    fast law's ``reverse_below_N`` (:class:`~.heading.RateServo`).  0: the force as the smooth law asks.
+
+    ``fast`` (a :class:`~.heading.FastHeadingLaw` to the same heading): the force is that law's (its braking
+    curve and torque-first cone) instead of the smooth law's; ``reverse_below_N`` is then ignored (the fast law
+    has its own).
+
+    ``side_hysteresis_N`` > 0 (N): every request outside the rudder's cone is moved onto its edge along X (F_Y as
+    asked, :func:`~.heading.cone_force`) on the fan's current side, which changes only when the requested F_X is
+    beyond this on the other side: the torque asked is the torque given, and the fan reverses only for a P_X
+    error worth this."""
 
     OMEGA_STILL = 0.05      # rad/s: |Ω| (low-passed) below which the turn counts as stopped
     TAU_S = 0.25            # s: time constant of that low-pass (the INS's Ω is noisy, σ ≈ 0.04 rad/s)
     CONE_DEG = 23.0         # deg: the rudder's cone (eq. 4.3's reach; the fast law's default ``cone_deg``)
 
-    def __init__(self, p, heading, tol_rad, gains, omega_still: float | None = None, reverse_below_N: float = 0.0):
+    def __init__(self, p, heading, tol_rad, gains, omega_still: float | None = None, reverse_below_N: float = 0.0,
+                 fast: FastHeadingLaw | None = None, side_hysteresis_N: float = 0.0):
         self.p, self.heading, self.delta, self.gains = p, heading, tol_rad, gains
+        self.fast = fast
         self.omega_still = self.OMEGA_STILL if omega_still is None else omega_still
         self.reverse_below_N = reverse_below_N
+        self.side_h, self.side = side_hysteresis_N, 0.0
         self.mode = "turn"
         self._t = None
         self._om = 0.0
@@ -75,13 +87,24 @@ class _SmoothTurn:
         self._t = t
         still = abs(self._om) < self.omega_still
         self.mode = "stop" if abs(self.error(s)) <= self.delta and still else "turn"
+        if self.fast is not None:
+            out = self.fast.step(t, s)
+            return ControlOutput(out.fx, out.fy, LawId.HEADING, self.mode)
         fx, fy = smooth_heading_force(s, self.p, self.heading, **self.gains)
+        cone = math.radians(self.CONE_DEG)
         if self.reverse_below_N > 0.0 and fx >= -self.reverse_below_N:
-            fx, fy = cone_force(fx, fy, math.radians(self.CONE_DEG), -1.0)
-            f, f_max = math.hypot(fx, fy), self.gains["f_max"]
-            if f_max > 0 and f > f_max:
-                fx, fy = fx * f_max / f, fy * f_max / f
+            fx, fy = self._clip(*cone_force(fx, fy, cone, -1.0))
+        elif self.side_h > 0.0:
+            fx, fy = self._clip(*cone_force(fx, fy, cone, math.inf, self.side, self.side_h))
+            if math.hypot(fx, fy) > RateServo.DEAD_ZONE_N:
+                self.side = 1.0 if fx >= 0.0 else -1.0
         return ControlOutput(fx, fy, LawId.HEADING, self.mode)
+
+    def _clip(self, fx, fy):
+        f, f_max = math.hypot(fx, fy), self.gains["f_max"]
+        if f_max > 0 and f > f_max:
+            return fx * f_max / f, fy * f_max / f
+        return fx, fy
 
 
 class GotoLaw(PhaseLaw):
@@ -103,7 +126,8 @@ class GotoLaw(PhaseLaw):
                  omega: float, k1: float, k2: float, smooth: dict, align_miss: float | None = None,
                  approach_k: float = 0.4, pass_m: float | None = None, stop_vx: float | None = None,
                  align_omega: float | None = None, align_settle_s: float | None = None,
-                 straight_m: float | None = None, turn_reverse_below_N: float = 0.0) -> None:
+                 straight_m: float | None = None, turn_reverse_below_N: float = 0.0, turn_variant: str = "smooth",
+                 fast: dict | None = None, turn_side_hysteresis_N: float = 0.0) -> None:
         """``smooth``: the smooth heading law's parameters (its spec's defaults), the direct variant's turn
         and hold, flown at this law's ``omega``; ``k1``, ``k2``: law 2.16's gains for the hold and the
         six-step variant's turns; ``align_miss``: see :meth:`_align_tolerance` (None: the alignment
@@ -117,7 +141,10 @@ class GotoLaw(PhaseLaw):
         ``straight_m`` (m): a miss after a stop whose part across the heading is within this is corrected by a
         straight hop, forward or in reverse, without a turn in place (None: off) — see :meth:`_straight_hop`;
         ``turn_reverse_below_N`` (N): the direct variant's turns in place serve F_X requests of at least −this
-        forward, on the rudder cone's edge (0: off) — see :class:`_SmoothTurn`."""
+        forward, on the rudder cone's edge (0: off) — see :class:`_SmoothTurn`; ``turn_variant`` "fast": the
+        direct variant's turns in place fly the fast heading law (``fast``: its parameters, the spec's defaults)
+        at this law's ``omega``, with ``turn_reverse_below_N`` as its ``reverse_below_N`` ("smooth": the smooth
+        law's, as the hold)."""
         super().__init__(vehicle)
         self.waypoints = [list(map(float, w)) for w in waypoints]
         self.variant = variant
@@ -132,6 +159,10 @@ class GotoLaw(PhaseLaw):
         self._settle_s = self.SETTLE_S    # of the current turn
         self.straight_m = straight_m
         self.turn_reverse_below_N = turn_reverse_below_N
+        self.turn_variant = turn_variant
+        self.turn_side_h = turn_side_hysteresis_N
+        self._vehicle = vehicle
+        self.fast = None if fast is None else dict(fast, omega=omega, reverse_below_N=turn_reverse_below_N)
         self.closest = math.inf           # the estimate's closest approach to the current waypoint (pass_m)
         self.idx = 0
         self.t_mode = 0.0
@@ -188,13 +219,19 @@ class GotoLaw(PhaseLaw):
         else:
             self._start_leg(t, s)
 
-    def _turn_law(self, heading, align: bool = False):
+    def _turn_law(self, heading, align: bool = False, s: State | None = None):
         self._settle_s = self.align_settle_s if align and self.variant == "direct" else self.SETTLE_S
         if self.variant == "six_step":
             return HybridHeadingLaw(self.p, heading, math.degrees(self.tol_h), "bang_bang", omega=self.omega,
                                     k1=self.k1, k2=self.k2)
+        fast = None
+        if self.turn_variant == "fast":
+            fast = FastHeadingLaw(self._vehicle, heading, math.degrees(self.tol_h), **self.fast)
+        # the side hysteresis only for an alignment before a move that steers (aim beyond STEER_MIN_M): its
+        # turn pushes the craft along X, which the slide of turn_displacement leaves out
+        far = align and s is not None and math.hypot(self.aim[0] - s.x, self.aim[1] - s.y) > self.STEER_MIN_M
         return _SmoothTurn(self.p, heading, self.tol_h, self.smooth, self.align_omega if align else None,
-                           self.turn_reverse_below_N)
+                           self.turn_reverse_below_N, fast, self.turn_side_h if far else 0.0)
 
     def _aim(self, s: State, theta_now: float):
         """Where to stop before the final turn: the target, less the turn's slide (direct variant)."""
@@ -296,7 +333,7 @@ class GotoLaw(PhaseLaw):
                     if math.hypot(ax - s.x, ay - s.y) <= 0.5 * self.tol:
                         self._go("point", t)
                         continue
-                    self.sub = self._turn_law(self._align_heading(s), align=True)
+                    self.sub = self._turn_law(self._align_heading(s), align=True, s=s)
                     if self.variant == "direct" and self.align_miss is not None:
                         self.sub.delta = self._align_tolerance(s)
                 if self._settled_turn(t, s):
