@@ -112,6 +112,7 @@ class GotoLaw(PhaseLaw):
     name = "goto"
     OFF_MAX = math.radians(60.0)   # move → stop when the aim is this far off the direction of travel
     STEER_MIN_M = 0.3              # no steering closer to the aim than this (m)
+    SIDE_MIN_M = 0.9               # m: ``turn_side_hysteresis_N`` only for an alignment before a move this long
     STEER_OMEGA_MAX = 0.5          # rad/s: the steering's largest turn rate while moving
     K2_MOVE = TABLE_6_2_K2         # kg/s: k2 of law 2.24 while moving forward (Table 6.2's)
     K2_REVERSE, BETA_REVERSE = TABLE_6_3_K2, TABLE_6_3_BETA   # k2 (kg/s) and β of law 2.30 backward (Table 6.3's)
@@ -229,7 +230,7 @@ class GotoLaw(PhaseLaw):
             fast = FastHeadingLaw(self._vehicle, heading, math.degrees(self.tol_h), **self.fast)
         # the side hysteresis only for an alignment before a move that steers (aim beyond STEER_MIN_M): its
         # turn pushes the craft along X, which the slide of turn_displacement leaves out
-        far = align and s is not None and math.hypot(self.aim[0] - s.x, self.aim[1] - s.y) > self.STEER_MIN_M
+        far = align and s is not None and math.hypot(self.aim[0] - s.x, self.aim[1] - s.y) > self.SIDE_MIN_M
         return _SmoothTurn(self.p, heading, self.tol_h, self.smooth, self.align_omega if align else None,
                            self.turn_reverse_below_N, fast, self.turn_side_h if far else 0.0)
 
