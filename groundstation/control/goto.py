@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 
 from . import laws
-from .heading import FastHeadingLaw, HybridHeadingLaw, RateServo, cone_force, smooth_heading_force
+from .heading import HybridHeadingLaw, RateServo, cone_force, smooth_heading_force
 from .phase import TABLE_6_2_K2, TABLE_6_3_BETA, TABLE_6_3_K2, PhaseLaw
 from .spec import LawId
 from .state import ControlOutput, State, wrap_pi
@@ -51,10 +51,6 @@ class _SmoothTurn:
     of the sculling, whose reversals cost the reversing ESC's 150 ms brake and the shaft's spin-up (§4.2.1), the
     fast law's ``reverse_below_N`` (:class:`~.heading.RateServo`).  0: the force as the smooth law asks.
 
-    ``fast`` (a :class:`~.heading.FastHeadingLaw` to the same heading): the force is that law's (its braking
-    curve and torque-first cone) instead of the smooth law's; ``reverse_below_N`` is then ignored (the fast law
-    has its own).
-
     ``side_hysteresis_N`` > 0 (N): every request outside the rudder's cone is moved onto its edge along X (F_Y as
     asked, :func:`~.heading.cone_force`) on the fan's current side, which changes only when the requested F_X is
     beyond this on the other side: the torque asked is the torque given, and the fan reverses only for a P_X
@@ -65,9 +61,8 @@ class _SmoothTurn:
     CONE_DEG = 23.0         # deg: the rudder's cone (eq. 4.3's reach; the fast law's default ``cone_deg``)
 
     def __init__(self, p, heading, tol_rad, gains, omega_still: float | None = None, reverse_below_N: float = 0.0,
-                 fast: FastHeadingLaw | None = None, side_hysteresis_N: float = 0.0):
+                 side_hysteresis_N: float = 0.0):
         self.p, self.heading, self.delta, self.gains = p, heading, tol_rad, gains
-        self.fast = fast
         self.omega_still = self.OMEGA_STILL if omega_still is None else omega_still
         self.reverse_below_N = reverse_below_N
         self.side_h, self.side = side_hysteresis_N, 0.0
@@ -87,9 +82,6 @@ class _SmoothTurn:
         self._t = t
         still = abs(self._om) < self.omega_still
         self.mode = "stop" if abs(self.error(s)) <= self.delta and still else "turn"
-        if self.fast is not None:
-            out = self.fast.step(t, s)
-            return ControlOutput(out.fx, out.fy, LawId.HEADING, self.mode)
         fx, fy = smooth_heading_force(s, self.p, self.heading, **self.gains)
         cone = math.radians(self.CONE_DEG)
         if self.reverse_below_N > 0.0 and fx >= -self.reverse_below_N:
@@ -127,8 +119,8 @@ class GotoLaw(PhaseLaw):
                  omega: float, k1: float, k2: float, smooth: dict, align_miss: float | None = None,
                  approach_k: float = 0.4, pass_m: float | None = None, stop_vx: float | None = None,
                  align_omega: float | None = None, align_settle_s: float | None = None,
-                 straight_m: float | None = None, turn_reverse_below_N: float = 0.0, turn_variant: str = "smooth",
-                 fast: dict | None = None, turn_side_hysteresis_N: float = 0.0) -> None:
+                 straight_m: float | None = None, turn_reverse_below_N: float = 0.0, 
+                 turn_side_hysteresis_N: float = 0.0) -> None:
         """``smooth``: the smooth heading law's parameters (its spec's defaults), the direct variant's turn
         and hold, flown at this law's ``omega``; ``k1``, ``k2``: law 2.16's gains for the hold and the
         six-step variant's turns; ``align_miss``: see :meth:`_align_tolerance` (None: the alignment
@@ -142,10 +134,9 @@ class GotoLaw(PhaseLaw):
         ``straight_m`` (m): a miss after a stop whose part across the heading is within this is corrected by a
         straight hop, forward or in reverse, without a turn in place (None: off) — see :meth:`_straight_hop`;
         ``turn_reverse_below_N`` (N): the direct variant's turns in place serve F_X requests of at least −this
-        forward, on the rudder cone's edge (0: off) — see :class:`_SmoothTurn`; ``turn_variant`` "fast": the
-        direct variant's turns in place fly the fast heading law (``fast``: its parameters, the spec's defaults)
-        at this law's ``omega``, with ``turn_reverse_below_N`` as its ``reverse_below_N`` ("smooth": the smooth
-        law's, as the hold)."""
+        forward, on the rudder cone's edge (0: off) — see :class:`_SmoothTurn`; ``turn_side_hysteresis_N`` (N): the
+        alignment turn before a move longer than SIDE_MIN_M puts requests outside the rudder's cone on its edge,
+        the fan's side flipping only for an F_X beyond this (0: off) — see :class:`_SmoothTurn`."""
         super().__init__(vehicle)
         self.waypoints = [list(map(float, w)) for w in waypoints]
         self.variant = variant
@@ -160,10 +151,7 @@ class GotoLaw(PhaseLaw):
         self._settle_s = self.SETTLE_S    # of the current turn
         self.straight_m = straight_m
         self.turn_reverse_below_N = turn_reverse_below_N
-        self.turn_variant = turn_variant
         self.turn_side_h = turn_side_hysteresis_N
-        self._vehicle = vehicle
-        self.fast = None if fast is None else dict(fast, omega=omega, reverse_below_N=turn_reverse_below_N)
         self.closest = math.inf           # the estimate's closest approach to the current waypoint (pass_m)
         self.idx = 0
         self.t_mode = 0.0
@@ -225,14 +213,11 @@ class GotoLaw(PhaseLaw):
         if self.variant == "six_step":
             return HybridHeadingLaw(self.p, heading, math.degrees(self.tol_h), "bang_bang", omega=self.omega,
                                     k1=self.k1, k2=self.k2)
-        fast = None
-        if self.turn_variant == "fast":
-            fast = FastHeadingLaw(self._vehicle, heading, math.degrees(self.tol_h), **self.fast)
         # the side hysteresis only for an alignment before a move that steers (aim beyond STEER_MIN_M): its
         # turn pushes the craft along X, which the slide of turn_displacement leaves out
         far = align and s is not None and math.hypot(self.aim[0] - s.x, self.aim[1] - s.y) > self.SIDE_MIN_M
         return _SmoothTurn(self.p, heading, self.tol_h, self.smooth, self.align_omega if align else None,
-                           self.turn_reverse_below_N, fast, self.turn_side_h if far else 0.0)
+                           self.turn_reverse_below_N, self.turn_side_h if far else 0.0)
 
     def _aim(self, s: State, theta_now: float):
         """Where to stop before the final turn: the target, less the turn's slide (direct variant)."""

@@ -143,8 +143,7 @@ _FAST = (
 def _goto(vehicle, **q):
     """The waypoint law, with the smooth heading law's own parameters for its turns."""
     smooth = {p.name: p.default for p in law_spec("heading").variant("smooth").params}
-    fast = {p.name: p.default for p in law_spec("heading").variant("fast").params}
-    return GotoLaw(vehicle, smooth=smooth, fast=fast, **q)
+    return GotoLaw(vehicle, smooth=smooth, **q)
 
 
 LAWS = (
@@ -211,11 +210,9 @@ LAWS = (
              Param("turn_reverse_below_N", "nonneg", 0.0, "N", "direct: the turns in place serve F_X requests "
                    "of at least −this forward, on the rudder cone's edge (the fan does not reverse)",
                    default_doc="0 (off)"),
-             Param("turn_variant", "str", "smooth", "", "direct: the turns in place fly the smooth heading law or "
-                   "the fast one (its defaults at `omega`, `turn_reverse_below_N` its `reverse_below_N`)",
-                   choices=("smooth", "fast")),
-             Param("turn_side_hysteresis_N", "nonneg", 0.0, "N", "direct: the smooth turns put requests outside "
-                   "the rudder's cone on its edge, on the fan's side, which flips only for an F_X beyond this",
+             Param("turn_side_hysteresis_N", "nonneg", 0.0, "N", "direct: the alignment turn before a move longer "
+                   "than 0.9 m puts requests outside the rudder's cone on its edge, on the fan's side, which flips "
+                   "only for an F_X beyond this",
                    default_doc="0 (off)"),
              _gain("k1", 1.0, "F_X gain of law 2.16 (hold, six_step turns)"),
              _gain("k2", 2.5, "F_Y gain of law 2.16")),

@@ -60,12 +60,12 @@ def test_side_hysteresis_keeps_the_fans_side_on_the_cone_edge(params):
     assert out.fx < 0.0 and law.side == -1.0
 
 
-def test_goto_options_default_off_and_side_hysteresis_only_before_a_steered_move(vehicle):
+def test_goto_options_default_off_and_side_hysteresis_only_before_a_long_move(vehicle):
     q = validate_law_params("goto", {"waypoints": [[1.0, 0.0]]}, vehicle)
     assert q["turn_reverse_below_N"] == 0.0 and q["turn_side_hysteresis_N"] == 0.0
     law = make_law("goto", {"waypoints": [[0.0, 2.0]], "turn_side_hysteresis_N": 0.2}, vehicle)
     law.step(0.0, State())                                            # an alignment before a 2 m move
     assert law.mode == "align" and law.sub.side_h == 0.2
     law = make_law("goto", {"waypoints": [[0.0, 0.2]], "turn_side_hysteresis_N": 0.2}, vehicle)
-    law.step(0.0, State())                                            # 0.2 m: a move that does not steer
+    law.step(0.0, State())                                            # 0.2 m: shorter than SIDE_MIN_M
     assert law.mode == "align" and law.sub.side_h == 0.0
