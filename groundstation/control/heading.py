@@ -298,9 +298,10 @@ class RateServo:
         lim = p.m * self.v_dump_max
         px_ref = max(-lim, min(lim, self.gamma * c * Pi / p.J))
         fx = -self.k1 * band_excess(Px - px_ref, p.m * self.vx_band) / p.m - Py * Pi / p.J
-        # reverse_below_N: an F_X request in [−reverse_below_N, 0) is served forward, on the cone's edge
-        forward_only = -self.reverse_below_N <= fx < 0.0
-        fx, fy = cone_force(fx, fy, self.cone, -1.0 if forward_only else self.f_rev_lat, self.side, self.side_h)
+        if -self.reverse_below_N <= fx < 0.0:     # reverse_below_N: served forward, on the cone's edge
+            fx = abs(fy) / math.tan(self.cone)
+        else:
+            fx, fy = cone_force(fx, fy, self.cone, self.f_rev_lat, self.side, self.side_h)
         f = math.hypot(fx, fy)
         if self.f_max > 0 and f > self.f_max:
             fx, fy = fx * self.f_max / f, fy * self.f_max / f
