@@ -279,7 +279,8 @@ def validate_law_params(law: str, params: dict, vehicle) -> dict:
     names = {q.name for q in allowed}
     for k in params:
         if k not in spec.all_names():
-            raise LawParamError(k, f"unknown parameter for law {law!r} (allowed: {', '.join(spec.all_names())})")
+            allowed = f"allowed: {', '.join(spec.all_names())}" if spec.all_names() else "it takes none"
+            raise LawParamError(k, f"unknown parameter for law {law!r} ({allowed})")
         if k not in names:
             raise LawParamError(k, f"not a parameter of the {variant} {law} law (its own: "
                                    f"{', '.join(q.name for q in allowed)})")

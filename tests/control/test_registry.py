@@ -126,3 +126,17 @@ def test_every_default_passes_its_own_check_and_every_law_builds_from_the_spec(v
             assert law.law_id in s.link_ids
             built += 1
     assert built == len(LAWS) + 4              # the heading law once by default and once per variant
+
+
+def test_idle_gives_no_force_and_takes_no_parameter(vehicle):
+    """law "idle" (HOVER_LAW_NONE): zero force whatever the state, and any parameter is refused by name."""
+    from groundstation.control.spec import LawId
+    from groundstation.control.state import State
+
+    law = make_law("idle", {}, vehicle)
+    for s in (State(), State(omega=3.0, vx=0.5, vy=-0.2, theta=1.0)):
+        out = law.step(0.02, s)
+        assert (out.fx, out.fy, out.law_id, out.mode) == (0.0, 0.0, LawId.NONE, "idle")
+    with pytest.raises(LawParamError) as e:
+        validate_law_params("idle", {"k1": 1.0}, vehicle)
+    assert e.value.field == "k1" and "takes none" in str(e.value)
