@@ -124,7 +124,9 @@ def test_stop_terminal_tuning_seed_meets_the_goal_and_the_third_round_did_not(be
     the shipped mission meets every part of the goal."""
     now = bench_fly(14, "thesis-sim", {})
     old = bench_fly(14, "thesis-sim", {"trim_window_s": 0.0, "c_tau_s": 0.0, "c_resume": 0.0, "rest_exit": 2.0})
-    goal = {"t_0p1pct_s": 12.0, "omega_end": 0.02, "v_end": 0.01}
+    from groundstation.sweep.figures import STOP_GOAL as goal     # 12 s, 0.02 rad/s, 0.01 m/s (the issue's)
+
+    assert goal == {"t_0p1pct_s": 12.0, "omega_end": 0.02, "v_end": 0.01}
     assert old["t_0p1pct_s"] > goal["t_0p1pct_s"]
     assert all(now[k] <= v for k, v in goal.items()), now
 
