@@ -226,8 +226,11 @@ def _run_one(mission, out: Path, opts: RunOptions, plotter=None) -> Outcome:
 
         raise UserError(f"{out}: cannot create the output folder: {exc.strerror}", exit_code=1) from None
     dc = bool(mission.control.get("delay_compensation", False))
+    # against a real link no shaper runs: the mission's profile is then only the uplink delay assumed until the
+    # first CLOCK_TIME echo, so the line names the link itself
+    link_said = opts.link_url if opts.link_url else (mission.link_profile or "none")
     _say(opts, f"{mission.name}: {mission.duration:g} s, fidelity {mission.fidelity}, seed {mission.seed}, "
-               f"link {mission.link_profile or 'none'}, delay compensation {'on' if dc else 'off'}"
+               f"link {link_said}, delay compensation {'on' if dc else 'off'}"
                f"{', realtime' if opts.realtime else ''}")
     wall0 = time.perf_counter()
     live = bool(opts.realtime or opts.link_url)
@@ -282,8 +285,9 @@ def _run_one(mission, out: Path, opts: RunOptions, plotter=None) -> Outcome:
     if ideal_rows is not rows and files:
         write_trace(out / "ideal_trace.csv", ideal_rows)
     link = dict(result.health) if result is not None else {}
-    meta = {"fidelity": mission.fidelity, "seed": mission.seed, "link_profile": mission.link_profile,
-            "delay_compensation": dc, "realtime": bool(opts.realtime), "via": opts.via if opts.realtime else None}
+    meta = {"fidelity": mission.fidelity, "seed": mission.seed,
+            "link_profile": None if opts.link_url else mission.link_profile,   # no shaper on a real link
+            "delay_compensation": dc, "realtime": live, "via": opts.via if opts.realtime else None}
     if result is not None:
         meta.update(result.extra)
         meta["vehicle_statustext"] = [text for _, text in result.statustext]

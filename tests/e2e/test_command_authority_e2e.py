@@ -213,7 +213,8 @@ def test_signed_lockstep_sim_flies(tmp_path):
 def test_second_run_gets_control_and_a_concurrent_one_is_refused_unless_it_takes_over(tmp_path):
     port = free_tcp_port()
     url = f"zenoh:tcp/127.0.0.1:{port}"
-    short = write_mission(tmp_path, "short", 2.0, [ZERO_VELOCITY], seed=3)
+    # the short mission names a shaper profile, which a run on a real link does not apply (nor claim)
+    short = write_mission(tmp_path, "short", 2.0, [ZERO_VELOCITY], seed=3, extra='[link]\nprofile = "thesis-sim"')
     long_ = write_mission(tmp_path, "long", 40.0, [ZERO_VELOCITY], seed=3)
     proc, log = start_vehicle(tmp_path, url)
     tap = ZenohTap(port)
@@ -245,6 +246,8 @@ def test_second_run_gets_control_and_a_concurrent_one_is_refused_unless_it_takes
         assert c["armed_after_s"] > c["granted_after_s"]   # armed after aligning from the sensors
         assert met["meta"]["alignment"]["source"] == "sensors" and met["meta"]["alignment"]["still"]
         assert "first command received" in met["meta"]["vehicle_statustext"]
+        assert met["meta"]["realtime"] is True and met["meta"]["link_profile"] is None, (d, met["meta"])
+    assert f"link {url}," in first.stdout and "thesis-sim" not in first.stdout, first.stdout
     # the concurrent run without --take-control: one line naming the holder, exit 1, no outputs left behind
     assert refused.returncode == 1 and "Traceback" not in refused.stderr
     assert "refused control" in refused.stderr and "held by 255/190 session" in refused.stderr
