@@ -8,6 +8,7 @@ A mission is a TOML file (read with :mod:`tomllib`)::
     seed = 0                        # int >= 0 (default 0)
     [initial]                       # required: x, y (m), theta (rad), vx, vy (m/s, body), omega (rad/s)
     [vehicle]                       # optional: file = "vehicles/hoverdemon.toml"; other tables = truth overrides
+    [vehicle.belief]                # optional: tables overriding the file's for the ground station's belief
     [room]                          # optional: file = "rooms/lab.toml" or the keys of missions/rooms/lab.toml
     [room.origin]                   # optional: lat_deg, lon_deg, alt_m, x_heading_deg (default 0, 0, 0, 0)
     [link]                          # optional: profile = "<links.profiles name>"
@@ -81,7 +82,7 @@ class Mission:
     initial: dict
     vehicle: dict                  # the parsed vehicle file: the ground station's belief
     vehicle_path: Path
-    vehicle_overrides: dict        # the mission's [vehicle] tables except `file`: truth overrides for the emulator
+    vehicle_overrides: dict        # the mission's [vehicle] tables but `file` and `belief`: the emulator's truth
     room: dict                     # the beacon layout (keys of missions/rooms/lab.toml)
     link_profile: str | None
     control: dict                  # delay_compensation (bool), estimator (str), ins (dict | None)
@@ -95,6 +96,8 @@ class Mission:
     phase_sets: dict = field(default_factory=dict)
     # [room] origin: where the room is on Earth (ROOM_ORIGIN_KEYS; defaults filled in) for GLOBAL_POSITION_INT
     room_origin: dict = field(default_factory=lambda: dict(ROOM_ORIGIN_DEFAULTS))
+    # [vehicle.belief]: the tables that replaced the file's keys in ``vehicle`` (already merged there)
+    vehicle_belief: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         # ``phases`` follows ``fidelity``: dataclasses.replace(m, fidelity=f) hands over the other fidelity's
@@ -276,7 +279,7 @@ def mission_from_doc(doc: dict, path: str | os.PathLike) -> Mission:
         r.fail("seed", f"must be >= 0, got {seed}")
 
     initial = _load_initial(r, doc)
-    vehicle, vehicle_path, overrides = _load_vehicle(r, doc, path)
+    vehicle, vehicle_path, overrides, belief = _load_vehicle(r, doc, path)
     room, room_path = _load_room(r, doc, path)
     room_origin = _load_room_origin(r, doc.get("room") if isinstance(doc.get("room"), dict) else None)
     link_profile = _load_link(r, doc)
@@ -291,6 +294,7 @@ def mission_from_doc(doc: dict, path: str | os.PathLike) -> Mission:
         vehicle_path=vehicle_path, vehicle_overrides=overrides, room=room, link_profile=link_profile,
         control=control, phases=chosen, thesis=thesis, path=path, description=description,
         room_path=room_path, warnings=warnings, phase_sets=phase_sets, room_origin=room_origin,
+        vehicle_belief=belief,
     )
 
 
@@ -316,7 +320,12 @@ def _load_initial(r: _Reader, doc: dict) -> dict:
     return {k: r.number(t, k, "initial", lo=-limits[k], hi=limits[k]) for k in INITIAL_KEYS}
 
 
-def _load_vehicle(r: _Reader, doc: dict, path: Path) -> tuple[dict, Path, dict]:
+BODY_KEYS = ("mass_kg", "lever_arm_m", "inertia_kgm2")
+
+
+def _load_vehicle(r: _Reader, doc: dict, path: Path) -> tuple[dict, Path, dict, dict]:
+    """The vehicle file (the ground station's belief, with ``[vehicle.belief]`` merged in), its path, the
+    emulator's truth overrides (the other ``[vehicle.SEC]`` tables) and the belief's own tables."""
     t = r.table(doc, "vehicle") or {}
     rel = r.string(t, "file", "vehicle", required=False, default=DEFAULT_VEHICLE)
     vpath = _resolve_data_file(path, rel)
@@ -327,33 +336,66 @@ def _load_vehicle(r: _Reader, doc: dict, path: Path) -> tuple[dict, Path, dict]:
         if not isinstance(vehicle.get(sec), dict):
             r.fail("vehicle.file", f"{vpath} has no [{sec}] table")
     body = vehicle["body"]
-    for key in ("mass_kg", "lever_arm_m", "inertia_kgm2"):
+    for key in BODY_KEYS:
         v = body.get(key)
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
             r.fail("vehicle.file", f"{vpath}: body.{key} must be a positive number")
     overrides: dict = {}
     for sec, val in t.items():
-        if sec == "file":
+        if sec in ("file", "belief"):
             continue
         where = f"vehicle.{sec}"
         if not isinstance(val, dict):
             r.fail(where, f"must be a table of truth overrides (e.g. [vehicle.{sec}]), got {_kind(val)}")
-        if sec == "body":   # the emulator's rigid body: the ground station checks it as it checks the file's
-            for key in ("mass_kg", "lever_arm_m", "inertia_kgm2"):
-                if key in val:
-                    v = val[key]
-                    if isinstance(v, (int, float)) and not isinstance(v, bool) and not (0 < v < math.inf):
-                        r.fail(f"{where}.{key}", f"must be a positive number, got {v!r}")
-        base = vehicle.get(sec)
-        if isinstance(base, dict):
-            for k, v in val.items():
-                if k in base and _kind(base[k]) != _kind(v) and not (
-                        _kind(base[k]) in ("integer", "number") and _kind(v) in ("integer", "number")):
-                    r.fail(f"{where}.{k}", f"must be {_kind(base[k])} like the vehicle file's, got {_kind(v)}")
-                if _kind(v) in ("integer", "number") and not math.isfinite(float(v)):
-                    r.fail(f"{where}.{k}", "must be finite")
+        _check_vehicle_table(r, where, sec, val, vehicle.get(sec))
         overrides[sec] = dict(val)
-    return vehicle, vpath, overrides
+    belief = _load_vehicle_belief(r, t.get("belief"), vehicle, vpath)
+    for sec, val in belief.items():
+        vehicle[sec] = {**vehicle[sec], **val}
+    return vehicle, vpath, overrides, belief
+
+
+def _check_vehicle_table(r: _Reader, where: str, sec: str, val: dict, base) -> None:
+    """One ``[vehicle.SEC]`` table against the file's ``[SEC]``: a key the file has keeps its kind (integer and
+    number mix), numbers are finite, and the rigid body's numbers are positive, as the file's must be."""
+    if sec == "body":
+        for key in BODY_KEYS:
+            v = val.get(key)
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and not (0 < v < math.inf):
+                r.fail(f"{where}.{key}", f"must be a positive number, got {v!r}")
+    if not isinstance(base, dict):
+        return
+    for k, v in val.items():
+        if k in base and _kind(base[k]) != _kind(v) and not (
+                _kind(base[k]) in ("integer", "number") and _kind(v) in ("integer", "number")):
+            r.fail(f"{where}.{k}", f"must be {_kind(base[k])} like the vehicle file's, got {_kind(v)}")
+        if _kind(v) in ("integer", "number") and not math.isfinite(float(v)):
+            r.fail(f"{where}.{k}", "must be finite")
+
+
+def _load_vehicle_belief(r: _Reader, t, vehicle: dict, vpath: Path) -> dict:
+    """``[vehicle.belief.SEC]``: keys of the vehicle file that the ground station believes otherwise (a craft
+    built differently from the file, e.g. its Cricket units moved; or a belief error to study).  Only keys the
+    file has: the ground station reads nothing else; the truth is the file with the other tables."""
+    if t is None:
+        return {}
+    if not isinstance(t, dict):
+        r.fail("vehicle.belief", f"must be a table of tables (e.g. [vehicle.belief.cricket]), got {_kind(t)}")
+    out: dict = {}
+    for sec, val in t.items():
+        where = f"vehicle.belief.{sec}"
+        base = vehicle.get(sec)
+        if not isinstance(base, dict):
+            known = ", ".join(k for k, v in vehicle.items() if isinstance(v, dict))
+            r.fail(where, f"{vpath.name} has no [{sec}] table (it has: {known})")
+        if not isinstance(val, dict):
+            r.fail(where, f"must be a table (e.g. [{where}]), got {_kind(val)}")
+        for k in val:
+            if k not in base:
+                r.fail(f"{where}.{k}", f"{vpath.name} has no {sec}.{k} (it has: {', '.join(base)})")
+        _check_vehicle_table(r, where, sec, val, base)
+        out[sec] = dict(val)
+    return out
 
 
 ROOM_NUMBER_KEYS = {"beacon_height_m": (0.0, 50.0), "temperature_c": (-40.0, 60.0),

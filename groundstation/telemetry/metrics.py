@@ -333,6 +333,7 @@ def run_settings(mission) -> dict:
         "ins": {k: (list(v) if isinstance(v, tuple) else v) for k, v in ins.items()},
         "allocation_direction": direction, "allocation_direction_source": source,
         "vehicle_overrides": dict(getattr(mission, "vehicle_overrides", {}) or {}),
+        "vehicle_belief": dict(getattr(mission, "vehicle_belief", {}) or {}),
         "initial": dict(mission.initial),
         "phases": [{"law": p.law, "until": p.until, "params": dict(p.params)} for p in mission.phases],
     }

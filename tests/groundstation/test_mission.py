@@ -172,6 +172,29 @@ estimator = "range_ekf"
                          "allocation_direction": None}
 
 
+def test_belief_overrides_change_the_ground_stations_vehicle_and_not_the_truth(tmp_path):
+    # a craft built otherwise than the file: the units moved, said to both ends in their own tables
+    p = write_mission(tmp_path, BASE_MISSION + """
+[vehicle.cricket]
+units = [[0.3, 0.0], [-0.3, 0.0]]
+[vehicle.belief.cricket]
+units = [[0.3, 0.0], [-0.3, 0.0]]
+[vehicle.belief.body]
+mass_kg = 2.7
+""")
+    m = load_mission(p)
+    assert m.vehicle["cricket"]["units"] == [[0.3, 0.0], [-0.3, 0.0]]
+    assert m.vehicle["body"]["mass_kg"] == 2.7 and m.vehicle["body"]["inertia_kgm2"] == J   # the rest kept
+    assert m.vehicle["cricket"]["slot_s"] == 0.1
+    assert m.vehicle_overrides == {"cricket": {"units": [[0.3, 0.0], [-0.3, 0.0]]}}        # no "belief" in it
+    assert m.vehicle_belief == {"cricket": {"units": [[0.3, 0.0], [-0.3, 0.0]]}, "body": {"mass_kg": 2.7}}
+    from groundstation.ins.config import geometry_from
+    assert geometry_from(m.vehicle, m.room).units == ((0.3, 0.0), (-0.3, 0.0))
+    (tmp_path / "plain").mkdir()
+    plain = load_mission(write_mission(tmp_path / "plain", BASE_MISSION))
+    assert plain.vehicle["cricket"]["units"] == [[0.1016, 0.0], [-0.1016, 0.0]] and plain.vehicle_belief == {}
+
+
 def test_phase_windows(tmp_path):
     text = BASE_MISSION.replace('until = "end"', "until = 4.0") + '\n[[phase]]\nlaw = "zero_velocity"\n' \
         'k1 = 1.0\nk2 = 2.5\nuntil = "end"\n'
@@ -219,6 +242,15 @@ BAD_STRUCTURE = [
      "must be a table"),
     ("vehicle override mistyped", BASE_MISSION + '[vehicle.body]\nmass_kg = "heavy"\n', "vehicle.body.mass_kg",
      "must be number"),
+    ("belief not a table", BASE_MISSION + "[vehicle]\nbelief = 3\n", "vehicle.belief", "must be a table of tables"),
+    ("belief unknown table", BASE_MISSION + "[vehicle.belief.cricketz]\nunits = []\n", "vehicle.belief.cricketz",
+     "has no [cricketz] table"),
+    ("belief unknown key", BASE_MISSION + "[vehicle.belief.cricket]\nunit = 1\n", "vehicle.belief.cricket.unit",
+     "has no cricket.unit"),
+    ("belief mistyped", BASE_MISSION + '[vehicle.belief.cricket]\nunits = "wide"\n',
+     "vehicle.belief.cricket.units", "must be array"),
+    ("belief body", BASE_MISSION + "[vehicle.belief.body]\nmass_kg = -2.6\n", "vehicle.belief.body.mass_kg",
+     "positive"),
     ("room file", BASE_MISSION + '[room]\nfile = "rooms/attic.toml"\n', "room.file", "no such room"),
     ("room beacons", BASE_MISSION + "[room]\nbeacons = [[0.0, 0.0]]\n", "room.beacons", "at least 3"),
     ("room beacon mistyped", BASE_MISSION + '[room]\nbeacons = [[0.0, 0.0], [1.0, "a"], [0.0, 1.0]]\n',
