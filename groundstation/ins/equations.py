@@ -150,6 +150,15 @@ def cone_angle_ratio(cone: float) -> float:
     return (params.CONE_E2 * cone + params.CONE_E1) * cone + params.CONE_E0
 
 
+def cone_range_slope(r: float, h: float, cone: float, scale: float) -> float:
+    """d rho / d r of the range a unit reports, rho = r / e(theta) with eq. 5.7's e and the cone angle
+    theta = acos(h / r) (``cone``; ``scale`` = 1 / e(theta)): scale - r scale^2 e'(theta) dtheta/dr, with
+    e'(theta) = 2 e2 theta + e1 and dtheta/dr = h / (r^2 sqrt(1 - (h / r)^2)) (r > h)."""
+    de = 2.0 * params.CONE_E2 * cone + params.CONE_E1
+    dcone = h / (r * r * math.sqrt(1.0 - (h / r) ** 2))
+    return scale - r * scale * scale * de * dcone
+
+
 def slant_range(ux: float, uy: float, bx: float, by: float, h: float) -> float:
     """Eq. 5.6 without the error term: range from a unit at (ux, uy) to a beacon at (bx, by) h above."""
     dx = ux - bx

@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from .config import Geometry
-from .equations import (cone_angle_ratio, cricket_heading, gyro_model_inverse_dc_gain,
+from .equations import (cone_angle_ratio, cone_range_slope, cricket_heading, gyro_model_inverse_dc_gain,
                         gyro_model_inverse_noise_gain, heading_step,
                         imu_point_initial_state,
                         magnetometer_aid, mechanization_step, output_at_reference_point, rotate_body_to_room,
@@ -314,12 +314,16 @@ class RangeEkfChain:
             rng = slant_range(ux, uy, bx, by, h)
             pred = rng
             scale = 1.0
+            slope = 1.0            # d pred / d rng
             if cfg["cone_angle_model"] and rng > 0.0:
                 cone = math.acos(min(1.0, h / rng))
                 scale = 1.0 / cone_angle_ratio(cone)
                 pred = rng * scale
-            gx = scale * dx / rng
-            gy = scale * dy / rng
+                slope = scale
+                if cfg["cone_angle_jacobian"] and rng > h:
+                    slope = cone_range_slope(rng, h, cone, scale)
+            gx = slope * dx / rng
+            gy = slope * dy / rng
             H[0, :] = 0.0
             H[0, RX] = gx
             H[0, RY] = gy
