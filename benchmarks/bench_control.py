@@ -78,7 +78,7 @@ def setting_of(goal: str, setting: str, profile: str, dc) -> tuple[str, dict]:
         settings["delay_compensation"] = bool(dc)
     if goal == "turn":
         if setting == "after":
-            name = "turn_fast"
+            name = AFTER["turn"]
         else:
             name = "heading_rest_smooth"
             settings["phase[0].heading"] = math.pi
@@ -155,7 +155,10 @@ def main(argv=None) -> int:
     ap.add_argument("--settings", default=None, help="only these settings (e.g. 'after')")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--per-seed", action="store_true", help="also print every seed's figures")
+    ap.add_argument("--turn-mission", default=AFTER["turn"],
+                    help="the turn's 'after' mission (default turn_fast; e.g. turn_fast_wide, docs/control.md)")
     a = ap.parse_args(argv)
+    AFTER["turn"] = a.turn_mission
     if "-" in a.seeds:
         lo, hi = (int(x) for x in a.seeds.split("-"))
         seeds = list(range(lo, hi + 1))

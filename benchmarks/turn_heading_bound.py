@@ -172,10 +172,12 @@ def summary(per_seed: dict, want: dict) -> None:
           f"{wilson(k, n)[1]:.3f}); all 10 seeds meet: (1-p)^10 = {(1 - p) ** 10:.3f}")
 
 
-def range_rows(geom, th: float, unit: int, x: float = 0.0, y: float = 0.0) -> list[tuple[float, float, float]]:
+def range_rows(geom, th: float, unit: int, x: float = 0.0, y: float = 0.0,
+               exact: bool = False) -> list[tuple[float, float, float]]:
     """(dρ/dθ, dρ/dx, dρ/dy) of each beacon range unit ``unit`` hears from the craft at (x, y) heading ``th``
-    (45° cone): eq. 5.6 with the eq. 5.7 cone term held fixed in the derivative, as the EKF linearises it."""
-    from groundstation.ins.equations import cone_angle_ratio, rotate_body_to_room
+    (45° cone): eq. 5.6 with the eq. 5.7 cone term held fixed in the derivative, as the EKF linearises it, or
+    (``exact``, the EKF's ``cone_angle_jacobian``) differentiated too."""
+    from groundstation.ins.equations import cone_angle_ratio, cone_range_slope, rotate_body_to_room
 
     lx, ly = rotate_body_to_room(th, *geom.units[unit])
     ux, uy = x + lx, y + ly
@@ -186,7 +188,10 @@ def range_rows(geom, th: float, unit: int, x: float = 0.0, y: float = 0.0) -> li
         if dx * dx + dy * dy > h * h:           # beyond the 45 deg cone: not heard
             continue
         r = math.sqrt(dx * dx + dy * dy + h * h)
-        sc = 1.0 / cone_angle_ratio(math.acos(h / r))
+        cone = math.acos(h / r)
+        sc = 1.0 / cone_angle_ratio(cone)
+        if exact and r > h:
+            sc = cone_range_slope(r, h, cone, sc)
         gx, gy = sc * dx / r, sc * dy / r
         rows.append((gx * (-ly) + gy * lx, gx, gy))
     return rows
@@ -270,7 +275,7 @@ def heading_model(mission, path=None, draws: int = 4000, seed: int = 0, placed_e
             else:
                 j = max(0, int(np.searchsorted(path[:, 0], tc)) - 1)
                 pose = (path[j, 3], path[j, 1], path[j, 2])
-            for hrow in range_rows(geom, pose[0], chirps[ci][1], pose[1], pose[2]):
+            for hrow in range_rows(geom, pose[0], chirps[ci][1], pose[1], pose[2], cfg["cone_angle_jacobian"]):
                 update((hrow[0], 0.0, hrow[1], hrow[2]), r_rng, r_rng_true)
             ci += 1
         if t >= next_out and t <= b:

@@ -176,7 +176,7 @@ def _batch_heading_variance(cfg, geom, n, fused, heard, exact=False):
 def test_heading_variance_after_the_still_phase_and_a_hold_is_the_batch_information(units, exact):
     """turn_fast's EKF, 1.5 s still phase then 8.5 s more at rest (the hold's length, its gyro bias walking): its
     heading variance equals the batch information's marginal computed here from the same schedule and geometry,
-    within 3 %: with the EKF's linearisation of the ranges (eq. 5.7's cone term held), with
+    within 1 %: with the EKF's linearisation of the ranges (eq. 5.7's cone term held), with
     missions/turn_fast_wide.toml's units (the ``cricket_units`` setting; smaller by more than the baseline ratio
     0.60 / 0.2032 m), and with the cone term's derivative (``cone_angle_jacobian``) against the ranges' exact
     sensitivity, which carries more information than the held term's (a smaller variance)."""
@@ -191,7 +191,7 @@ def test_heading_variance_after_the_still_phase_and_a_hold_is_the_batch_informat
     full = dict(est.cfg)
     batch = _batch_heading_variance(full, est.geom, n, fused, heard, exact)
     ekf = float(est.estimate().cov[0, 0])
-    assert ekf == pytest.approx(batch, rel=0.03)
+    assert ekf == pytest.approx(batch, rel=0.01)
     base = _still_ekf(dict(m.control["ins"]), 10.0)[0]
     base_var = float(base.estimate().cov[0, 0])
     if units is None and not exact:
@@ -223,7 +223,7 @@ def _kalman_bucy_heading_sigma(cfg, geom, vehicle, heard):
 @pytest.mark.parametrize("units", [None, WIDE], ids=["thesis_baseline", "wide_baseline"])
 def test_steady_state_heading_sigma_is_the_kalman_bucy_bound(units):
     """After 90 s still at the origin the EKF's heading σ is the steady state of the gyro's bias walk against the
-    ranges' heading information (:func:`_kalman_bucy_heading_sigma`), within 3 %: on the thesis's baseline about
+    ranges' heading information (:func:`_kalman_bucy_heading_sigma`), within 2 %: on the thesis's baseline about
     0.5 deg, the turn goal's 0.5 deg rms itself; on the 0.60 m one under half of it (σ ∝ baseline^-3/4 where the
     bias walk dominates)."""
     m = _turn_fast()
@@ -233,7 +233,7 @@ def test_steady_state_heading_sigma_is_the_kalman_bucy_bound(units):
     est, _n, _fused, heard = _still_ekf(cfg, 90.0)
     bound = _kalman_bucy_heading_sigma(est.cfg, est.geom, m.vehicle, heard)
     sigma = math.sqrt(float(est.estimate().cov[0, 0]))
-    assert sigma == pytest.approx(bound, rel=0.03)
+    assert sigma == pytest.approx(bound, rel=0.02)
     if units is None:
         assert 0.45 < math.degrees(bound) < 0.55
     else:
