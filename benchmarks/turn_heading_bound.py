@@ -15,9 +15,15 @@ error squared e²/P (NEES of the heading, 1 for a consistent filter).  Then over
   beside, which is narrower than the truth's because the errors within one window are correlated);
 * the distribution of the estimate's hold rms in units of the predicted σ (a consistent filter's own
   spread), and the fraction of seeds whose estimate rms, and whose truth hold rms, exceeds the goal's 0.5°,
-  with the chance that all 10 seeds of one link meet at that rate, (1 − p)^10.
+  with the chance that all 10 seeds of one link meet at that rate, (1 − p)^10; the same for the whole turn goal;
+* an independent check and a distribution (``--draws``, 0 for none): :func:`heading_model`, a reduced linear
+  model of the filter (heading error, gyro bias, position; the Cricket schedule, the cone, the still phase's
+  zero-rate updates) run along each seed's true path.  Its σ over the hold against the EKF's, and from its
+  error draws (the truth's noise figures) the chance that a run's estimate hold rms exceeds the goal, for an
+  initial heading drawn from the filter's prior and for one exactly known.
 
-Every figure printed is measured in this run; nothing is typed in.
+Every figure printed is measured in this run (``--json FILE`` keeps the per-seed figures of one mission and
+settings, so a later call with the same ones only flies the seeds it lacks); nothing is typed in.
 """
 from __future__ import annotations
 
@@ -111,7 +117,7 @@ def fly(mission_name: str, settings: dict, seed: int) -> dict:
             e = np.array([wrap_angle(r["est_theta"] - r["theta"]) for r in sel])
             P = np.array([cl.log[r["t"]] for r in sel])
             tv = np.array([r["t"] for r in sel])
-            t_still = max((tt for tt in cl.log if tt <= a - turn_goal_offset(m)), default=math.nan)
+            t_still = max((tt for tt in cl.log if tt <= _turn(m)[1]), default=math.nan)
             out.update(n_hold=len(sel), est_ms=float(np.mean(e ** 2)), P_mean=float(np.mean(P)),
                        nees=float(np.mean(e ** 2 / P)),
                        sigma_start_deg=float(math.degrees(math.sqrt(P[0]))),
@@ -126,12 +132,6 @@ def fly(mission_name: str, settings: dict, seed: int) -> dict:
             run_one(mission, Path(tmp) / "run", RunOptions(out=str(Path(tmp) / "run"), plots=False, quiet=True,
                                                           row_figures=figures, files=False))
     return out
-
-
-def turn_goal_offset(mission) -> float:
-    from groundstation.sweep.figures import turn_goal_time_s
-
-    return turn_goal_time_s(mission.link_profile)
 
 
 def summary(per_seed: dict, want: dict) -> None:
@@ -348,12 +348,18 @@ def main(argv=None) -> int:
     if a.link != "thesis-sim":
         settings["delay_compensation"] = True
     for kv in a.set:
+        if "=" not in kv:
+            ap.error(f"--set {kv!r}: expected KEY=VALUE")
         k, v = kv.split("=", 1)
         settings[k] = parse_value(v)
     per_seed: dict = {}
+    tag = {"mission": a.mission, "settings": settings}
     if a.json and os.path.exists(a.json):
         with open(a.json) as fh:
-            per_seed = {int(k): v for k, v in json.load(fh).items()}
+            saved = json.load(fh)
+        if saved.get("run") != tag:
+            ap.error(f"--json {a.json}: written for {saved.get('run')}, not for {tag}")
+        per_seed = {int(k): v for k, v in saved["seeds"].items()}
     for s in parse_seeds(a.seeds):
         if s in per_seed:
             continue
@@ -364,7 +370,7 @@ def main(argv=None) -> int:
               f" deg, NEES {f['nees']:.2f} | time {f['time_s']:.2f} s", flush=True)
         if a.json:
             with open(a.json, "w") as fh:
-                json.dump(per_seed, fh)
+                json.dump({"run": tag, "seeds": per_seed}, fh)
     want = {k: v * (1.0 if a.link == "thesis-sim" else SLOW_LINK_FACTOR) for k, v in TURN_GOAL.items()}
     goal = want["rms_deg"]
     chosen = {s: per_seed[s] for s in parse_seeds(a.seeds)}
