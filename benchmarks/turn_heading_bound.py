@@ -212,7 +212,7 @@ def heading_model(mission, path=None, draws: int = 4000, seed: int = 0, placed_e
 
     cfg = merged_config((mission.control or {}).get("ins"), "range_ekf")
     veh = mission.vehicle
-    geom = geometry_from(veh, mission.room, cfg["cricket_units"])
+    geom = geometry_from(veh, mission.room)
     imu, cr = veh["imu"], veh["cricket"]
     dt = float(imu["period_s"])
     dc2 = gyro_model_inverse_dc_gain() ** 2

@@ -35,7 +35,7 @@ def make_estimator(kind: str, vehicle: dict, room: dict | None, config: dict | N
     if kind not in KINDS:
         raise UserError(f"ins: unknown estimator kind {kind!r} (choose from {', '.join(KINDS)})")
     cfg = merged_config(config, kind)
-    geom = geometry_from(vehicle or {}, room, cfg["cricket_units"])
+    geom = geometry_from(vehicle or {}, room)
     if kind == "thesis":
         chain = ThesisChain(cfg, geom, initial)
     else:

@@ -94,10 +94,6 @@ DEFAULTS: dict = {
     "cone_angle_jacobian": False,
     "heading_sigma_rad": math.sqrt(params.R1),   # magnetometer heading noise in the EKF
     "P0_ekf": (0.05 ** 2, 0.5 ** 2, 0.5 ** 2, 0.1 ** 2, 0.1 ** 2, 0.05 ** 2, 0.2 ** 2, 0.2 ** 2),
-    # where the estimator believes the Cricket units are: None, the vehicle file's [cricket].units; else a list
-    # of [x, y] body offsets from the centre of mass (m), one per unit id (a craft whose units were moved: the
-    # mission gives the emulator the same units as a [vehicle.cricket] truth override)
-    "cricket_units": None,
 }
 
 
@@ -107,8 +103,6 @@ KIND_DEFAULTS = {"thesis": {"gyro_delay_samples": 0}, "range_ekf": {"gyro_delay_
 _NONE_OR_NUMBER = {"gyro_limit_radps", "cricket_every_s", "R1_cricket", "aid_gate_sigma"}
 _NONE_OR_COUNT = {"gyro_delay_samples"}
 _NONE_OR_PAIR = {"mag_reference"}
-_NONE_OR_UNITS = {"cricket_units"}
-UNIT_OFFSET_MAX_M = 10.0
 
 
 def _is_number(v) -> bool:
@@ -133,13 +127,6 @@ def value_problem(key: str, value) -> str | None:
         return None                      # merged_config checks these against their lists
     if value is None and (default is None or key in _NONE_OR_NUMBER):
         return None
-    if key in _NONE_OR_UNITS:
-        if (_is_list(value) and len(value) >= 2
-                and all(_is_list(u) and len(u) == 2 and all(_is_number(v) and abs(v) <= UNIT_OFFSET_MAX_M for v in u)
-                        for u in value)):
-            return None
-        return (f"must be a list of at least two [x, y] unit offsets (m, each within +-{UNIT_OFFSET_MAX_M:g}), "
-                f"got {value!r}")
     if key in _NONE_OR_PAIR:
         if _is_list(value) and len(value) == 2 and all(_is_number(v) for v in value):
             return None
@@ -231,15 +218,14 @@ def _pair(value, what: str) -> tuple[float, float]:
         raise UserError(f"{what}: expected [x, y], got {value!r}") from None
 
 
-def geometry_from(vehicle: dict, room: dict | None, units=None) -> Geometry:
-    """Read [imu].mount, [imu].gyro_range_radps, [cricket].units (vehicle; ``units``: these instead, the
-    ``cricket_units`` setting) and beacons (room)."""
+def geometry_from(vehicle: dict, room: dict | None) -> Geometry:
+    """Read [imu].mount, [imu].gyro_range_radps, [cricket].units (vehicle: the ground station's belief, a
+    mission's ``[vehicle.belief]`` merged in) and beacons (room)."""
     imu = vehicle.get("imu", {}) if isinstance(vehicle, dict) else {}
     mount = _pair(imu.get("mount", (0.0, 0.0)), "vehicle [imu].mount")
     cricket = vehicle.get("cricket", {}) if isinstance(vehicle, dict) else {}
-    listed = cricket.get("units", []) if units is None else units
     units = []
-    for i, u in enumerate(listed):
+    for i, u in enumerate(cricket.get("units", [])):
         ux, uy = _pair(u, f"vehicle [cricket].units[{i}]")
         units.append((ux - mount[0], uy - mount[1]))
     room = room or {}

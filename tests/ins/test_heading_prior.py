@@ -13,8 +13,8 @@ from groundstation.mission import find_mission, load_mission
 TICK = 0.0065536
 
 
-def _turn_fast():
-    return load_mission(find_mission("turn_fast"))
+def _turn_fast(name="turn_fast"):
+    return load_mission(find_mission(name))
 
 
 def _predicted(geom, unit, b, th):
@@ -86,7 +86,7 @@ def test_still_heading_is_the_prior_weighted_least_squares_of_the_ranges(seed):
 # -- the heading's information on the thesis's hardware (branch turn9; docs/control.md, "Sixth round (branch
 # turn9)"): the EKF's own heading variance on a still craft, the still phase and then the hold's gyro bias walk,
 # against a batch computed here from the range geometry, and its steady state against the Kalman-Bucy closed form.
-WIDE = [[0.30, 0.0], [-0.30, 0.0]]      # missions/turn_fast_wide.toml's units
+WIDE = "turn_fast_wide"      # turn_fast with the units at +-0.30 m, truth and belief ([vehicle.belief.cricket])
 
 
 def _heard(geom, unit):
@@ -104,12 +104,12 @@ def _schedule(vehicle, t_end):
                   if k * slot + chirp + c * n * slot < t_end)
 
 
-def _still_ekf(cfg, t_end):
+def _still_ekf(cfg, t_end, mission="turn_fast"):
     """turn_fast's EKF (``cfg``: its [control.ins] as changed) on a craft still at the origin for ``t_end`` s: a
     gyro that reads its bias, every unit's ranges to the beacons it hears at the Cricket schedule (noise-free: the
     variance does not depend on the data).  Returns the estimator, the ticks and [(tick, unit)] of the ranges (each
     fused at the first IMU sample at or after its chirp, as fusion.py does)."""
-    m = _turn_fast()
+    m = _turn_fast(mission)
     est = make_estimator("range_ekf", m.vehicle, m.room, cfg, initial=dict(m.initial))
     geom = est.geom
     heard = [_heard(geom, u) for u in range(len(geom.units))]
@@ -177,17 +177,16 @@ def test_heading_variance_after_the_still_phase_and_a_hold_is_the_batch_informat
     """turn_fast's EKF, 1.5 s still phase then 8.5 s more at rest (the hold's length, its gyro bias walking): its
     heading variance equals the batch information's marginal computed here from the same schedule and geometry,
     within 1 %: with the EKF's linearisation of the ranges (eq. 5.7's cone term held), with
-    missions/turn_fast_wide.toml's units (the ``cricket_units`` setting; smaller by more than the baseline ratio
+    missions/turn_fast_wide.toml's units (its [vehicle.belief.cricket]; smaller by more than the baseline ratio
     0.60 / 0.2032 m), and with the cone term's derivative (``cone_angle_jacobian``) against the ranges' exact
     sensitivity, which carries more information than the held term's (a smaller variance)."""
-    m = _turn_fast()
+    m = _turn_fast(units or "turn_fast")
     cfg = dict(m.control["ins"])
-    if units is not None:
-        cfg["cricket_units"] = units
     if exact:
         cfg["cone_angle_jacobian"] = True
-    est, n, fused, heard = _still_ekf(cfg, 10.0)
-    assert [tuple(u) for u in est.geom.units] == [tuple(u) for u in (units or m.vehicle["cricket"]["units"])]
+    est, n, fused, heard = _still_ekf(cfg, 10.0, units or "turn_fast")
+    want = [(0.30, 0.0), (-0.30, 0.0)] if units else [(0.1016, 0.0), (-0.1016, 0.0)]
+    assert [tuple(u) for u in est.geom.units] == want
     full = dict(est.cfg)
     batch = _batch_heading_variance(full, est.geom, n, fused, heard, exact)
     ekf = float(est.estimate().cov[0, 0])
@@ -226,11 +225,9 @@ def test_steady_state_heading_sigma_is_the_kalman_bucy_bound(units):
     ranges' heading information (:func:`_kalman_bucy_heading_sigma`), within 2 %: on the thesis's baseline about
     0.5 deg, the turn goal's 0.5 deg rms itself; on the 0.60 m one under half of it (σ ∝ baseline^-3/4 where the
     bias walk dominates)."""
-    m = _turn_fast()
+    m = _turn_fast(units or "turn_fast")
     cfg = dict(m.control["ins"])
-    if units is not None:
-        cfg["cricket_units"] = units
-    est, _n, _fused, heard = _still_ekf(cfg, 90.0)
+    est, _n, _fused, heard = _still_ekf(cfg, 90.0, units or "turn_fast")
     bound = _kalman_bucy_heading_sigma(est.cfg, est.geom, m.vehicle, heard)
     sigma = math.sqrt(float(est.estimate().cov[0, 0]))
     assert sigma == pytest.approx(bound, rel=0.02)
@@ -238,14 +235,3 @@ def test_steady_state_heading_sigma_is_the_kalman_bucy_bound(units):
         assert 0.45 < math.degrees(bound) < 0.55
     else:
         assert math.degrees(bound) < 0.5 / 2
-
-
-def test_cricket_units_setting_is_checked():
-    """``cricket_units``: a list of at least two [x, y] offsets; anything else is a one-line config error."""
-    from groundstation.ins.config import InsConfigError, merged_config
-
-    assert merged_config({"cricket_units": WIDE}, "range_ekf")["cricket_units"] == WIDE
-    assert merged_config(None, "range_ekf")["cricket_units"] is None
-    for bad in ([[0.3, 0.0]], [[0.3], [0.1, 0.0]], [[0.3, 0.0], [math.inf, 0.0]], 0.3, [[20.0, 0.0], [0.0, 0.0]]):
-        with pytest.raises(InsConfigError, match="cricket_units"):
-            merged_config({"cricket_units": bad}, "range_ekf")

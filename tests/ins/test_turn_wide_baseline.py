@@ -1,6 +1,6 @@
 """Issue 18, goal 1, sixth round (docs/control.md, "Sixth round (branch turn9)"): with the Cricket units at
-+-0.30 m instead of the thesis's +-0.1016 m (missions/turn_fast_wide.toml: the ``cricket_units`` belief and the
-[vehicle.cricket] truth), turn_fast's hold meets the turn goal on runs where the thesis's baseline misses it by
++-0.30 m instead of the thesis's +-0.1016 m (missions/turn_fast_wide.toml: the [vehicle.belief.cricket]
+belief and the [vehicle.cricket] truth), turn_fast's hold meets the turn goal on runs where the thesis's baseline misses it by
 the estimate — measured on thesis-sim seeds 53 (hold rms 0.69 deg, estimate 0.65 deg) and 55 (0.65, 0.62 deg),
 seeds outside both the tuning set 11-20 and the goal's 1-10 — with the estimate's own error at least 40 % smaller
 (measured 0.34 and 0.23 deg; the filter's sigma over the hold halves, 0.37 -> 0.18 deg)."""
