@@ -90,7 +90,8 @@ class GotoLaw(PhaseLaw):
                  omega: float, k1: float, k2: float, smooth: dict, align_miss: float | None = None,
                  approach_k: float = 0.4, pass_m: float | None = None, stop_vx: float | None = None,
                  align_omega: float | None = None, align_settle_s: float | None = None,
-                 straight_m: float | None = None) -> None:
+                 straight_m: float | None = None, stop_lead_s: float | None = None,
+                 turn_drift_s: float | None = None) -> None:
         """``smooth``: the smooth heading law's parameters (its spec's defaults), the direct variant's turn
         and hold, flown at this law's ``omega``; ``k1``, ``k2``: law 2.16's gains for the hold and the
         six-step variant's turns; ``align_miss``: see :meth:`_align_tolerance` (None: the alignment
@@ -102,7 +103,11 @@ class GotoLaw(PhaseLaw):
         (None: _SmoothTurn.OMEGA_STILL) and as done after this long inside its tolerance (None: SETTLE_S) — the
         move that follows steers, so it need not wait for the turn's last creep in the allocator's dead zone;
         ``straight_m`` (m): a miss after a stop whose part across the heading is within this is corrected by a
-        straight hop, forward or in reverse, without a turn in place (None: off) — see :meth:`_straight_hop`."""
+        straight hop, forward or in reverse, without a turn in place (None: off) — see :meth:`_straight_hop`;
+        ``stop_lead_s`` (s): a forward move's stop starts this much earlier, its distance counted as
+        |V_X| × this more than law 2.16's (None: 0) — see :meth:`_coast`; ``turn_drift_s`` (s): the alignment
+        turn's slide counts the sideways drift of the c = Π + d P_Y it starts with, c/(m d) × this along the
+        start's body Y axis (None: the slide from rest alone) — see :meth:`_turn_drift`."""
         super().__init__(vehicle)
         self.waypoints = [list(map(float, w)) for w in waypoints]
         self.variant = variant
@@ -116,6 +121,8 @@ class GotoLaw(PhaseLaw):
         self.align_settle_s = self.SETTLE_S if align_settle_s is None else align_settle_s
         self._settle_s = self.SETTLE_S    # of the current turn
         self.straight_m = straight_m
+        self.stop_lead_s = stop_lead_s
+        self.turn_drift_s = turn_drift_s
         self.closest = math.inf           # the estimate's closest approach to the current waypoint (pass_m)
         self.idx = 0
         self.t_mode = 0.0
@@ -196,6 +203,9 @@ class GotoLaw(PhaseLaw):
         for _ in range(1 if self.variant == "six_step" else 5):
             ax, ay = self._aim(s, th)
             ox, oy = (0.0, 0.0) if self.variant == "six_step" else turn_displacement(s.theta, th, self.p)
+            if self.variant == "direct" and self.turn_drift_s is not None:
+                dx, dy = self._turn_drift(s)
+                ox, oy = ox + dx, oy + dy
             b = math.atan2(ay - s.y - oy, ax - s.x - ox)
             fwd = abs(wrap_pi(b - s.theta)) <= math.pi / 2
             th = b if fwd else b + math.pi
@@ -230,6 +240,32 @@ class GotoLaw(PhaseLaw):
         self.dir = 1.0 if along >= 0 else -1.0
         self.aim = (ax, ay)
         return True
+
+    def _turn_drift(self, s: State) -> tuple[float, float]:
+        """Room-frame drift (m) a turn in place starting in state ``s`` adds to :func:`turn_displacement` (``turn_drift_s``
+        given; else none).  That slide holds from rest (c = Π + d P_Y = 0); a turn that starts where a stop
+        ended (|V_X| below ``stop_vx``) has the c the stop left, which the smooth law sculls away during the turn
+        while the craft drifts with it: c/(m d) × ``turn_drift_s`` along the body Y axis of the turn's start.
+        Fitted on the tuning seeds 11-20 (405 turns of more than 25°, both links): the flown slide less the
+        predicted one, across the start heading, ≈ 2.1 s × V_Y at the start (rms 0.045 m, 0.024 m once that is
+        taken out)."""
+        if self.turn_drift_s is None:
+            return 0.0, 0.0
+        p = self.p
+        _, Py, Pi = s.momenta(p)
+        side = (Pi + p.d * Py) / (p.m * p.d) * self.turn_drift_s
+        return -math.sin(s.theta) * side, math.cos(s.theta) * side
+
+    def _coast(self, s: State) -> float:
+        """The distance the stop after the move needs (m): law 2.16's, |V_X| m / k1 (F_X = −k1 P_X/m from a P_X
+        of m V_X), and with ``stop_lead_s`` given, for a forward move, |V_X| × that more: its brake is the fan
+        reversed, and no braking force acts before the ESC's 150 ms brake and the spin-up in reverse are over
+        (measured on the tuning seeds 11-20: the forward stops end 0.06-0.14 m beyond their aim, the reverse
+        ones, braked by forward thrust, 0.02-0.05 m)."""
+        coast = abs(s.vx) * self.p.m / self.k1_move
+        if self.stop_lead_s is not None and self.dir > 0:
+            coast += abs(s.vx) * self.stop_lead_s
+        return coast
 
     def set_waypoints(self, waypoints) -> None:
         """A new waypoint list (validated, as the registry's ``waypoints``), flown from its first waypoint from
@@ -291,7 +327,7 @@ class GotoLaw(PhaseLaw):
                 ax, ay = self.aim
                 ex, ey = ax - s.x, ay - s.y
                 along = self.dir * (ex * math.cos(s.theta) + ey * math.sin(s.theta))
-                coast = abs(s.vx) * p.m / self.k1_move          # distance law 2.16 needs to stop
+                coast = self._coast(s)                          # distance the stop needs
                 if self.along0 is None:
                     self.along0 = along
                 b = math.atan2(ey, ex) if self.dir > 0 else math.atan2(-ey, -ex)
