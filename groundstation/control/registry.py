@@ -208,7 +208,7 @@ LAWS = (
              Param("straight_m", "pos", None, "m", "direct: a miss after a stop within this across the heading is "
                    "corrected by a straight hop (forward or reverse), no turn in place", default_doc="off"),
              Param("stop_lead_s", "pos", None, "s", "direct: a forward move's stop starts earlier, its distance "
-                   "counted |V_X| × this more than law 2.16's (the fan's reversal)", default_doc="off"),
+                   "counted the speed along X × this more than law 2.16's (the fan reversed)", default_doc="off"),
              Param("turn_drift_s", "pos", None, "s", "direct: the alignment turn's slide counts the drift of the "
                    "c = Π + d P_Y it starts with, c/(m d) × this sideways", default_doc="off: from rest"),
              _gain("k1", 1.0, "F_X gain of law 2.16 (hold, six_step turns)"),
