@@ -91,7 +91,7 @@ class GotoLaw(PhaseLaw):
                  approach_k: float = 0.4, pass_m: float | None = None, stop_vx: float | None = None,
                  align_omega: float | None = None, align_settle_s: float | None = None,
                  straight_m: float | None = None, stop_lead_s: float | None = None,
-                 turn_drift_s: float | None = None) -> None:
+                 turn_drift_s: float | None = None, correct_k: float | None = None) -> None:
         """``smooth``: the smooth heading law's parameters (its spec's defaults), the direct variant's turn
         and hold, flown at this law's ``omega``; ``k1``, ``k2``: law 2.16's gains for the hold and the
         six-step variant's turns; ``align_miss``: see :meth:`_align_tolerance` (None: the alignment
@@ -107,7 +107,9 @@ class GotoLaw(PhaseLaw):
         ``stop_lead_s`` (s): a forward move's stop starts this much earlier, its distance counted as
         |V_X| × this more than law 2.16's (None: 0) — see :meth:`_coast`; ``turn_drift_s`` (s): the alignment
         turn's slide counts the sideways drift of the c = Π + d P_Y it starts with, c/(m d) × this along the
-        start's body Y axis (None: the slide from rest alone) — see :meth:`_turn_drift`."""
+        start's body Y axis (None: the slide from rest alone) — see :meth:`_turn_drift`; ``correct_k`` (1/s): the
+        smooth law's k (its rate gain k_omega = 4 k with it) in the turns of a correction, the alignments after
+        a stop that missed its waypoint (None: the law's own k in every turn)."""
         super().__init__(vehicle)
         self.waypoints = [list(map(float, w)) for w in waypoints]
         self.variant = variant
@@ -123,6 +125,8 @@ class GotoLaw(PhaseLaw):
         self.straight_m = straight_m
         self.stop_lead_s = stop_lead_s
         self.turn_drift_s = turn_drift_s
+        self.correct_k = correct_k
+        self.correcting = False           # the current alignment is a correction (after a stop that missed)
         self.closest = math.inf           # the estimate's closest approach to the current waypoint (pass_m)
         self.idx = 0
         self.t_mode = 0.0
@@ -166,6 +170,7 @@ class GotoLaw(PhaseLaw):
         self.along0 = None
 
     def _start_leg(self, t, s):
+        self.correcting = False
         self._go("cruise" if not self._stops_here() else "align", t)
 
     def _next(self, t: float, s: State) -> None:
@@ -184,7 +189,15 @@ class GotoLaw(PhaseLaw):
         if self.variant == "six_step":
             return HybridHeadingLaw(self.p, heading, math.degrees(self.tol_h), "bang_bang", omega=self.omega,
                                     k1=self.k1, k2=self.k2)
-        return _SmoothTurn(self.p, heading, self.tol_h, self.smooth, self.align_omega if align else None)
+        gains = self.smooth
+        if align and self.correcting and self.correct_k is not None:
+            # a correction's turn is short (a coarse tolerance, `align_miss`) and starts where a stop ended; at
+            # the law's own gains its braking torque, clipped on the rudder's cone and lost in the fan's
+            # reversals, comes late, and the turn can swing through its tolerance band for 10-20 s
+            gains = dict(self.smooth, k=self.correct_k)
+            if self.smooth.get("k_omega") is not None:
+                gains["k_omega"] = self.smooth["k_omega"] * self.correct_k / self.smooth["k"]
+        return _SmoothTurn(self.p, heading, self.tol_h, gains, self.align_omega if align else None)
 
     def _aim(self, s: State, theta_now: float):
         """Where to stop before the final turn: the target, less the turn's slide (direct variant)."""
@@ -369,6 +382,7 @@ class GotoLaw(PhaseLaw):
                 elif self._straight_hop(s):
                     self._go("move", t)
                 else:
+                    self.correcting = True
                     self._go("align", t)
                 continue
             if m == "hold":

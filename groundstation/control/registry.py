@@ -211,6 +211,8 @@ LAWS = (
                    "counted the speed along X × this more than law 2.16's (the fan reversed)", default_doc="off"),
              Param("turn_drift_s", "pos", None, "s", "direct: the alignment turn's slide counts the drift of the "
                    "c = Π + d P_Y it starts with, c/(m d) × this sideways", default_doc="off: from rest"),
+             Param("correct_k", "pos", None, "1/s", "direct: the smooth law's k (k_omega 4 k) in the turns of a "
+                   "correction (after a stop that missed)", default_doc="the law's"),
              _gain("k1", 1.0, "F_X gain of law 2.16 (hold, six_step turns)"),
              _gain("k2", 2.5, "F_Y gain of law 2.16")),
             (LawId.GOTO,), _goto),
