@@ -91,7 +91,8 @@ class GotoLaw(PhaseLaw):
                  approach_k: float = 0.4, pass_m: float | None = None, stop_vx: float | None = None,
                  align_omega: float | None = None, align_settle_s: float | None = None,
                  straight_m: float | None = None, stop_lead_s: float | None = None,
-                 turn_drift_s: float | None = None, correct_k: float | None = None) -> None:
+                 turn_drift_s: float | None = None, correct_k: float | None = None,
+                 slide_m: float | None = None) -> None:
         """``smooth``: the smooth heading law's parameters (its spec's defaults), the direct variant's turn
         and hold, flown at this law's ``omega``; ``k1``, ``k2``: law 2.16's gains for the hold and the
         six-step variant's turns; ``align_miss``: see :meth:`_align_tolerance` (None: the alignment
@@ -109,7 +110,9 @@ class GotoLaw(PhaseLaw):
         turn's slide counts the sideways drift of the c = Π + d P_Y it starts with, c/(m d) × this along the
         start's body Y axis (None: the slide from rest alone) — see :meth:`_turn_drift`; ``correct_k`` (1/s): the
         smooth law's k (its rate gain k_omega = 4 k with it) in the turns of a correction, the alignments after
-        a stop that missed its waypoint (None: the law's own k in every turn)."""
+        a stop that missed its waypoint (None: the law's own k in every turn); ``slide_m`` (m): a miss that a
+        turn in place's own slide reaches within this is corrected by that turn alone, no hop (None: off) —
+        see :meth:`_slide_heading`."""
         super().__init__(vehicle)
         self.waypoints = [list(map(float, w)) for w in waypoints]
         self.variant = variant
@@ -126,6 +129,7 @@ class GotoLaw(PhaseLaw):
         self.stop_lead_s = stop_lead_s
         self.turn_drift_s = turn_drift_s
         self.correct_k = correct_k
+        self.slide_m = slide_m
         self.correcting = False           # the current alignment is a correction (after a stop that missed)
         self.closest = math.inf           # the estimate's closest approach to the current waypoint (pass_m)
         self.idx = 0
@@ -269,6 +273,27 @@ class GotoLaw(PhaseLaw):
         side = (Pi + p.d * Py) / (p.m * p.d) * self.turn_drift_s
         return -math.sin(s.theta) * side, math.cos(s.theta) * side
 
+    def _slide_heading(self, s: State):
+        """``slide_m`` given and the current waypoint without a heading: the heading of a turn in place whose own
+        slide (:func:`turn_displacement`, with :meth:`_turn_drift`) passes the waypoint within ``slide_m``, or
+        None.  From rest the turn keeps the point J/(m d) ahead of the centre of mass still (c = 0), so the craft
+        ends on the circle of that radius about it, opposite the new heading: a waypoint at distance ρ from the
+        circle's centre is reached within |ρ − J/(m d)| (a stop that slid 0.1 m beside its corner, the corner a
+        few cm ahead, is within 2 cm of it), by a turn of some 50° and no hop — the hop after a turn that
+        ended anywhere in a coarse tolerance goes where the turn's slide left it, which is what made the
+        corrections go back and forth."""
+        if self.slide_m is None or self.variant != "direct" or self._final_heading() is not None:
+            return None
+        p = self.p
+        g = p.J / (p.m * p.d)
+        dx, dy = self._turn_drift(s)
+        cx, cy = s.x + dx + g * math.cos(s.theta), s.y + dy + g * math.sin(s.theta)
+        w = self._wp()
+        rho = math.hypot(cx - w[0], cy - w[1])
+        if abs(rho - g) > self.slide_m or rho == 0.0:
+            return None
+        return math.atan2(cy - w[1], cx - w[0])
+
     def _coast(self, s: State) -> float:
         """The distance the stop after the move needs (m): law 2.16's, |V_X| m / k1 (F_X = −k1 P_X/m from a P_X
         of m V_X), and with ``stop_lead_s`` given, for a forward move, |V_X| × that more: its brake is the fan
@@ -381,10 +406,20 @@ class GotoLaw(PhaseLaw):
                     self._next(t, s)
                 elif self._straight_hop(s):
                     self._go("move", t)
+                elif (hs := self._slide_heading(s)) is not None:
+                    self._go("slide", t)
+                    self.sub = self._turn_law(hs, align=True)
+                    self.sub.delta = max(self.tol_h, self.slide_m / (p.J / (p.m * p.d)))
                 else:
                     self.correcting = True
                     self._go("align", t)
                 continue
+            if m == "slide":                                   # a correction by a turn's own slide
+                if self._passed(s) or self._settled_turn(t, s):
+                    self._go("point", t)
+                    continue
+                out = self.sub.step(t, s)
+                return out.fx, out.fy
             if m == "hold":
                 if self.variant == "six_step":
                     return laws.zero_velocity_2_16(Px, Py, Pi, p, self.k1, self.k2)

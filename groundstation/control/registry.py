@@ -213,6 +213,8 @@ LAWS = (
                    "c = Π + d P_Y it starts with, c/(m d) × this sideways", default_doc="off: from rest"),
              Param("correct_k", "pos", None, "1/s", "direct: the smooth law's k (k_omega 4 k) in the turns of a "
                    "correction (after a stop that missed)", default_doc="the law's"),
+             Param("slide_m", "pos", None, "m", "direct: a miss that a turn in place's own slide reaches within "
+                   "this is corrected by that turn alone (waypoints without a heading)", default_doc="off"),
              _gain("k1", 1.0, "F_X gain of law 2.16 (hold, six_step turns)"),
              _gain("k2", 2.5, "F_Y gain of law 2.16")),
             (LawId.GOTO,), _goto),

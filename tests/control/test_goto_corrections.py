@@ -72,3 +72,43 @@ def test_a_forward_stop_starts_earlier_by_the_lead(vehicle, params):
     assert _moving(vehicle, 0.6, trigger + 1.5 * lead, stop_lead_s=0.2) == "move"
     # a reverse move's brake is forward thrust, no reversal: no lead
     assert _moving(vehicle, -0.6, d, stop_lead_s=0.2) == "move"
+
+
+def _at_point(vehicle, target, state, **extra):
+    """A goto law whose stop has just ended at ``state`` (step 6), one step on (as test_goto_precise's)."""
+    law = make_law("goto", {"waypoints": [target], "pass_m": 0.07, **extra}, vehicle)
+    law.step(0.0, state)
+    law._go("point", 0.02)
+    law.step(0.04, state)
+    return law
+
+
+def test_a_miss_beside_the_corner_is_corrected_by_the_turn_slide_alone(vehicle, params):
+    # seed 2's stop at (-1, 1) (thesis-sim, main): 0.105 m from the corner, mostly across the heading
+    here = State(x=-1.043, y=1.096, theta=math.radians(4.0))
+    law = _at_point(vehicle, [-1.0, 1.0], here, slide_m=0.05)
+    assert law.mode == "slide"
+    heading = law.sub.heading
+    # the turn from rest ends where eq. 2.10 with c = 0 puts it (turn_displacement): on the corner, within the
+    # distance of the corner from the circle of radius J/(m d) about the point that far ahead of the craft
+    g = params.J / (params.m * params.d)
+    dx, dy = turn_displacement(here.theta, heading, params)
+    end = (here.x + dx, here.y + dy)
+    cx, cy = here.x + g * math.cos(here.theta), here.y + g * math.sin(here.theta)
+    miss = abs(math.hypot(cx + 1.0, cy - 1.0) - g)
+    assert math.hypot(end[0] + 1.0, end[1] - 1.0) == pytest.approx(miss, abs=1e-9)
+    assert miss < 0.02 and 30.0 < math.degrees(heading - here.theta) < 70.0
+    # the option off: the turn and hop of before
+    assert _at_point(vehicle, [-1.0, 1.0], here).mode == "align"
+    # a corner behind the craft is not on the circle: no slide turn
+    assert _at_point(vehicle, [-1.2, 1.0], here, slide_m=0.05).mode == "align"
+    # a waypoint with a heading ends with its own turn, whose slide is already aimed for: no slide turn
+    assert _at_point(vehicle, [-1.0, 1.0, 0.0], here, slide_m=0.05).mode != "slide"
+
+
+def test_the_slide_turn_ends_once_the_corner_is_passed(vehicle):
+    here = State(x=-1.043, y=1.096, theta=math.radians(4.0))
+    law = _at_point(vehicle, [-1.0, 1.0], here, slide_m=0.05)
+    assert law.mode == "slide" and law.idx == 0
+    law.step(0.06, State(x=-1.01, y=1.03, theta=0.5))   # within pass_m of the corner
+    assert law.idx == 1 and law.reached[0][1] == 0
