@@ -105,8 +105,8 @@ class GotoLaw(PhaseLaw):
         move that follows steers, so it need not wait for the turn's last creep in the allocator's dead zone;
         ``straight_m`` (m): a miss after a stop whose part across the heading is within this is corrected by a
         straight hop, forward or in reverse, without a turn in place (None: off) — see :meth:`_straight_hop`;
-        ``stop_lead_s`` (s): a forward move's stop starts this much earlier, its distance counted as
-        |V_X| × this more than law 2.16's (None: 0) — see :meth:`_coast`; ``turn_drift_s`` (s): the alignment
+        ``stop_lead_s`` (s): a forward move's stop before a waypoint's own heading starts this much earlier, its
+        distance counted as |V_X| × this more than law 2.16's (None: 0) — see :meth:`_coast`; ``turn_drift_s`` (s): the alignment
         turn's slide counts the sideways drift of the c = Π + d P_Y it starts with, c/(m d) × this along the
         start's body Y axis (None: the slide from rest alone) — see :meth:`_turn_drift`; ``correct_k`` (1/s): the
         smooth law's k (its rate gain k_omega = 4 k with it) in the turns of a correction, the alignments after
@@ -296,12 +296,14 @@ class GotoLaw(PhaseLaw):
 
     def _coast(self, s: State) -> float:
         """The distance the stop after the move needs (m): law 2.16's, |V_X| m / k1 (F_X = −k1 P_X/m from a P_X
-        of m V_X), and with ``stop_lead_s`` given, for a forward move, |V_X| × that more: its brake is the fan
-        reversed, and no braking force acts before the ESC's 150 ms brake and the spin-up in reverse are over
-        (measured on the tuning seeds 11-20: the forward stops end 0.06-0.14 m beyond their aim, the reverse
-        ones, braked by forward thrust, 0.02-0.05 m)."""
+        of m V_X), and with ``stop_lead_s`` given, for a forward move to a waypoint with a heading, |V_X| × that
+        more: its brake is the fan reversed, and no braking force acts before the ESC's 150 ms brake and the
+        spin-up in reverse are over (measured on the tuning seeds 11-20: the forward stops end 0.06-0.14 m
+        beyond their aim, the reverse ones, braked by forward thrust, 0.01-0.05 m).  Only there does the stop
+        have to land on its aim (the final turn's slide then ends on the waypoint); a waypoint without one is
+        reached by passing it (``pass_m``), so a stop beyond it along the track costs nothing."""
         coast = abs(s.vx) * self.p.m / self.k1_move
-        if self.stop_lead_s is not None and self.dir > 0:
+        if self.stop_lead_s is not None and self.dir > 0 and self._final_heading() is not None:
             coast += abs(s.vx) * self.stop_lead_s
         return coast
 

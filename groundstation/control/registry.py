@@ -207,8 +207,8 @@ LAWS = (
                    "tolerance", default_doc="0.5"),
              Param("straight_m", "pos", None, "m", "direct: a miss after a stop within this across the heading is "
                    "corrected by a straight hop (forward or reverse), no turn in place", default_doc="off"),
-             Param("stop_lead_s", "pos", None, "s", "direct: a forward move's stop starts earlier, its distance "
-                   "counted the speed along X × this more than law 2.16's (the fan reversed)", default_doc="off"),
+             Param("stop_lead_s", "pos", None, "s", "direct: a forward move's stop before a waypoint with a heading "
+                   "starts earlier, counted the speed along X × this longer than law 2.16's (the fan reversed)", default_doc="off"),
              Param("turn_drift_s", "pos", None, "s", "direct: the alignment turn's slide counts the drift of the "
                    "c = Π + d P_Y it starts with, c/(m d) × this sideways", default_doc="off: from rest"),
              Param("correct_k", "pos", None, "1/s", "direct: the smooth law's k (k_omega 4 k) in the turns of a "

@@ -50,19 +50,21 @@ def test_the_alignment_heading_points_from_where_the_turn_and_its_drift_end(vehi
     assert _aligning(vehicle, rest, turn_drift_s=2.0)[1] == _aligning(vehicle, rest)[1]
 
 
-def _moving(vehicle, vx, dist, **extra):
-    """A goto law in its move (after the alignment), ``dist`` short of the target along the heading at ``vx``."""
-    target = [1.0, 0.0]
-    law = make_law("goto", {"waypoints": [target], "speed": 0.6, "approach_k": 1.2, **extra}, vehicle)
-    x = target[0] - dist if vx > 0 else target[0] + dist
+def _moving(vehicle, vx, dist, heading=0.5, **extra):
+    """A goto law in its move (after the alignment), ``dist`` short of its aim along the heading at ``vx``; the
+    waypoint at (1, 0) with ``heading`` (None: without one)."""
+    aim = (1.0, 0.0)
+    wp = [*aim] if heading is None else [*aim, heading]
+    law = make_law("goto", {"waypoints": [wp], "speed": 0.6, "approach_k": 1.2, **extra}, vehicle)
+    x = aim[0] - dist if vx > 0 else aim[0] + dist
     s = State(x=x, y=0.0, theta=0.0, vx=vx)
-    law.aim, law.dir = tuple(target), (1.0 if vx > 0 else -1.0)
+    law.aim, law.dir = aim, (1.0 if vx > 0 else -1.0)
     law._go("move", 0.0)
     law.step(0.02, s)
     return law.mode
 
 
-def test_a_forward_stop_starts_earlier_by_the_lead(vehicle, params):
+def test_a_forward_stop_before_a_heading_starts_earlier_by_the_lead(vehicle, params):
     coast = 0.6 * params.m / GotoLaw.K1_MOVE                    # law 2.16's distance from 0.6 m/s, k1 3 kg/s
     trigger = coast + 0.25 * 0.1                                # ... plus a quarter of tolerance_m
     lead = 0.6 * 0.2                                            # |V_X| × stop_lead_s
@@ -72,6 +74,8 @@ def test_a_forward_stop_starts_earlier_by_the_lead(vehicle, params):
     assert _moving(vehicle, 0.6, trigger + 1.5 * lead, stop_lead_s=0.2) == "move"
     # a reverse move's brake is forward thrust, no reversal: no lead
     assert _moving(vehicle, -0.6, d, stop_lead_s=0.2) == "move"
+    # a waypoint without a heading is reached by passing it: no lead
+    assert _moving(vehicle, 0.6, d, heading=None, stop_lead_s=0.2) == "move"
 
 
 def _at_point(vehicle, target, state, **extra):
