@@ -246,9 +246,7 @@ LAWS = (
              Param("c_resume", "nonneg", 0.0, "kg m²/s", "once c was within `c_tol`, counted as gone up to this",
                    default_doc="0 (`c_tol`)"),
              Param("rest_exit", "pos", 2.0, "", "rest → terminal above this many times the rest thresholds and "
-                   "`c_tol`"),
-             Param("c_tau_brake_s", "nonneg", 0.0, "s", "the c filter's time constant in mode brake (its error "
-                   "at the terminal entry decays with `c_tau_s` only)", default_doc="0 (`c_tau_s`)")),
+                   "`c_tol`")),
             (LawId.ZERO_VELOCITY,), StopLaw),
     LawSpec("idle", "no force: the fan stopped, the rudder centred (a still craft, e.g. while the INS aligns)",
             "none", (), (LawId.NONE,), IdleLaw),

@@ -32,8 +32,6 @@ Options of the fourth round (issue 18; each off by default, ``missions/stop_term
 * ``c_resume`` — once c has been within ``c_tol``, up to ``c_resume`` still counts as gone (no new scull
   for a c that the estimate's noise brought back over ``c_tol``);
 * ``rest_exit`` — rest → terminal above this many times the rest thresholds (2 by default);
-* ``c_tau_brake_s`` — the c filter's time constant while in "brake" (``c_tau_s`` by default): the brake does not
-  use c, but the filter's error when the terminal mode starts decays only as e^(−t/c_tau_s) (sixth round);
 * ``"trim"`` (``trim_window_s`` > 0) — in rest the force-free state is constant, so running means of the
   estimate beat its noise: after ``trim_settle_s`` + ``trim_window_s`` a mean |Ω| > ``trim_omega`` or
   |V_X| > ``trim_v`` gets one pulse of ``trim_force_N`` whose impulse cancels it (:meth:`StopLaw.trim_impulse`),
@@ -64,7 +62,7 @@ class StopLaw(PhaseLaw):
                  omega_rest: float, v_rest: float, trim_window_s: float = 0.0, trim_omega: float = 0.01,
                  trim_v: float = 0.005, trim_force_N: float = 0.1, trim_lag_s: float = 0.0,
                  trim_settle_s: float = 0.4, c_tau_s: float = 0.0, c_resume: float = 0.0,
-                 rest_exit: float = 2.0, c_tau_brake_s: float = 0.0) -> None:
+                 rest_exit: float = 2.0) -> None:
         super().__init__(vehicle)
         self.k1, self.k2 = k1, k2
         self.omega_terminal, self.vx_terminal = omega_terminal, vx_terminal
@@ -79,7 +77,6 @@ class StopLaw(PhaseLaw):
         self._sums = [0, 0.0, 0.0, 0.0]     # rest: n, ΣΩ, ΣV_X, ΣV_Y since _avg_t0
         self._trim_end, self._trim_f = 0.0, (0.0, 0.0)
         self.c_tau_s, self.c_resume, self.rest_exit = c_tau_s, c_resume, rest_exit
-        self.c_tau_brake_s = c_tau_brake_s or c_tau_s   # the c filter's τ in the brake (0: c_tau_s)
         self._c_t, self._c_hat = None, 0.0  # the c filter (c_tau_s > 0): last time, estimate
         self._c_gone = False                # the terminal rate went to 0 (c within c_tol) and |c| ≤ c_resume since
         self.mode = "brake"
@@ -90,19 +87,18 @@ class StopLaw(PhaseLaw):
         c = p.J * s.omega + p.d * p.m * s.vy
         return tuple(lp.update(t, u) for lp, u in zip(self._lp, (s.omega, s.vx, s.vy, c)))
 
-    def c_filter(self, t: float, s: State, c_meas: float, tau: float | None = None) -> float:
+    def c_filter(self, t: float, s: State, c_meas: float) -> float:
         """c (kg m²/s) filtered with its own model (``c_tau_s`` > 0): no force changes c = Π + d P_Y but
         ċ = −d P_X Π/J = −d m V_X Ω (eq. 2.10), so the estimate is carried by that (the only process) and pulled
         toward the measured J Ω + d m V_Y with the time constant ``c_tau_s`` — the steady-state Kalman filter of
         a random walk seen through white noise, which averages the INS's Ω noise (σ_c = J σ_Ω ≈ 0.004) over
-        ``c_tau_s`` without the lag a low-pass has while c is being sculled away.  ``tau``: this time constant
-        instead (s; the brake's ``c_tau_brake_s``)."""
+        ``c_tau_s`` without the lag a low-pass has while c is being sculled away."""
         if self._c_t is None:
             self._c_hat = c_meas
         else:
             dt = t - self._c_t
             self._c_hat -= self.p.d * self.p.m * s.vx * s.omega * dt
-            self._c_hat += (1.0 - math.exp(-dt / (tau or self.c_tau_s))) * (c_meas - self._c_hat)
+            self._c_hat += (1.0 - math.exp(-dt / self.c_tau_s)) * (c_meas - self._c_hat)
         self._c_t = t
         return self._c_hat
 
@@ -159,8 +155,7 @@ class StopLaw(PhaseLaw):
     def step(self, t: float, s: State) -> ControlOutput:
         om, vx, vy, c = self._lowpass(t, s)
         if self.c_tau_s > 0.0:
-            c = self.c_filter(t, s, self.p.J * s.omega + self.p.d * self.p.m * s.vy,
-                              self.c_tau_brake_s if self.mode == "brake" else self.c_tau_s)
+            c = self.c_filter(t, s, self.p.J * s.omega + self.p.d * self.p.m * s.vy)
         if self.mode == "trim":
             if t < self._trim_end:
                 return self.out(*self._trim_f)
