@@ -27,16 +27,18 @@ def fly(bench, goal, setting, seed, link):
 
 
 # (seed, link): time to 1 deg (s), hold rms (deg), hold worst (deg) of turn_fast, as measured by
-# `python benchmarks/bench_control.py --seeds 1,2 --goals turn --per-seed` (the goal: 3.2 s, 0.5 deg, 1 deg;
-# 1.5x that on f2m-f2m-22k: not met, docs/control.md)
-TURN_PINS = {(1, "thesis-sim"): (3.38, 1.36, 3.02), (2, "thesis-sim"): (3.18, 1.11, 3.05),
-             (1, "f2m-f2m-22k"): (3.16, 1.69, 5.12)}
+# `python benchmarks/bench_control.py --seeds 1-3 --goals turn --settings after --per-seed` (the goal: 3.2 s,
+# 0.5 deg, 1 deg; 1.5x that on f2m-f2m-22k): thesis-sim seed 1 meets it, seed 3 is the one run of 1-10 that
+# misses it (by its estimate: docs/control.md, "Sixth round (branch turn9)"), f2m-f2m-22k seed 1 is that link's
+# worst hold
+TURN_PINS = {(1, "thesis-sim"): (2.62, 0.18, 0.53), (3, "thesis-sim"): (2.70, 0.66, 1.14),
+             (1, "f2m-f2m-22k"): (2.60, 0.70, 1.32)}
 # (seed, link): t below 0.1 % of the start (s), |Omega| and |v| over the last 0.5 s of 20 s of stop_terminal
 # (the goal: 12 s, 0.02 rad/s, 0.01 m/s: met by all ten seeds on both links; these are the worst seed of each
 # figure on thesis-sim and the slowest on f2m-f2m-22k), as measured by
 # `python benchmarks/bench_control.py --seeds 1-10 --goals stop --settings after --per-seed` (the fourth round's
-# trims and c filter, issue 18).
-STOP_PINS = {(6, "thesis-sim"): (11.58, 0.00415, 0.00308), (7, "thesis-sim"): (10.68, 0.00775, 0.00907),
+# trims and c filter, the sixth round's vx_terminal, issue 18).
+STOP_PINS = {(5, "thesis-sim"): (11.08, 0.00464, 0.00751), (7, "thesis-sim"): (10.68, 0.00775, 0.00907),
              (2, "thesis-sim"): (10.42, 0.0124, 0.00555), (10, "f2m-f2m-22k"): (10.62, 0.0024, 0.00379)}
 
 # (seed, link): the worst corner's closest approach (m) and the time home is first within 0.1 m (s) of
