@@ -90,7 +90,7 @@ class GotoLaw(PhaseLaw):
                  omega: float, k1: float, k2: float, smooth: dict, align_miss: float | None = None,
                  approach_k: float = 0.4, pass_m: float | None = None, stop_vx: float | None = None,
                  align_omega: float | None = None, align_settle_s: float | None = None,
-                 straight_m: float | None = None) -> None:
+                 straight_m: float | None = None, correct_omega: float | None = None) -> None:
         """``smooth``: the smooth heading law's parameters (its spec's defaults), the direct variant's turn
         and hold, flown at this law's ``omega``; ``k1``, ``k2``: law 2.16's gains for the hold and the
         six-step variant's turns; ``align_miss``: see :meth:`_align_tolerance` (None: the alignment
@@ -102,7 +102,10 @@ class GotoLaw(PhaseLaw):
         (None: _SmoothTurn.OMEGA_STILL) and as done after this long inside its tolerance (None: SETTLE_S) — the
         move that follows steers, so it need not wait for the turn's last creep in the allocator's dead zone;
         ``straight_m`` (m): a miss after a stop whose part across the heading is within this is corrected by a
-        straight hop, forward or in reverse, without a turn in place (None: off) — see :meth:`_straight_hop`."""
+        straight hop, forward or in reverse, without a turn in place (None: off) — see :meth:`_straight_hop`;
+        ``correct_omega`` (rad/s): a correction's alignment turn (after a stop that missed) is done at its first
+        step inside its tolerance with the estimate's |Ω| below this — its first stop in the band, not a low-passed
+        stillness held for the settling time (None: off) — see :meth:`_settled_turn`."""
         super().__init__(vehicle)
         self.waypoints = [list(map(float, w)) for w in waypoints]
         self.variant = variant
@@ -116,6 +119,8 @@ class GotoLaw(PhaseLaw):
         self.align_settle_s = self.SETTLE_S if align_settle_s is None else align_settle_s
         self._settle_s = self.SETTLE_S    # of the current turn
         self.straight_m = straight_m
+        self.correct_omega = correct_omega
+        self.correcting = False           # the current alignment is a correction (step 6 sent it back to step 1)
         self.closest = math.inf           # the estimate's closest approach to the current waypoint (pass_m)
         self.idx = 0
         self.t_mode = 0.0
@@ -159,6 +164,7 @@ class GotoLaw(PhaseLaw):
         self.along0 = None
 
     def _start_leg(self, t, s):
+        self.correcting = False
         self._go("cruise" if not self._stops_here() else "align", t)
 
     def _next(self, t: float, s: State) -> None:
@@ -246,6 +252,14 @@ class GotoLaw(PhaseLaw):
         return self.out(fx, fy)
 
     def _settled_turn(self, t, s) -> bool:
+        """The turn is done: stopped (its low-passed |Ω|) inside its tolerance for the settling time; or, with
+        ``correct_omega`` in a correction's alignment, at its first step inside the tolerance with |Ω| below that:
+        a coarse correction turn whose braking is lost in the fan's reversals swings through its band again and
+        again (a limit cycle of up to 19 s, docs/control.md), but each swing stops once, and a stop inside the
+        band is all the hop that follows needs."""
+        if (self.correct_omega is not None and self.correcting and self.mode == "align"
+                and abs(self.sub.error(s)) <= self.sub.delta and abs(s.omega) < self.correct_omega):
+            return True
         if self.sub.mode == "stop" and abs(self.sub.error(s)) <= self.sub.delta:
             self.t_in = t if self.t_in is None else self.t_in
             return t - self.t_in >= self._settle_s
@@ -333,6 +347,7 @@ class GotoLaw(PhaseLaw):
                 elif self._straight_hop(s):
                     self._go("move", t)
                 else:
+                    self.correcting = True
                     self._go("align", t)
                 continue
             if m == "hold":

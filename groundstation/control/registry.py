@@ -207,6 +207,8 @@ LAWS = (
                    "tolerance", default_doc="0.5"),
              Param("straight_m", "pos", None, "m", "direct: a miss after a stop within this across the heading is "
                    "corrected by a straight hop (forward or reverse), no turn in place", default_doc="off"),
+             Param("correct_omega", "pos", None, "rad/s", "direct: a correction's alignment turn is done at its "
+                   "first step inside its tolerance with |Ω| below this (no settling)", default_doc="off"),
              _gain("k1", 1.0, "F_X gain of law 2.16 (hold, six_step turns)"),
              _gain("k2", 2.5, "F_Y gain of law 2.16")),
             (LawId.GOTO,), _goto),
