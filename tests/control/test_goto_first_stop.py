@@ -47,3 +47,21 @@ def test_a_leg_s_alignment_is_not_a_correction(vehicle):
     assert law.mode == "align" and not law.correcting
     law.step(0.02, _inside(law, 0.1))
     assert law.mode == "align"                                          # the leg's turn keeps its settling
+
+
+# thesis-sim, seed 32 (a seed of the seventh round's check, 21-60): waypoints_fast's worst corner (m) and time home
+# (s) with correct_omega 0.3, as measured by `hover-gs sweep waypoints_seeds --set correct_omega=0.3` on this
+# branch.  As shipped (correct_omega off) this seed never gets home within the goto's 80 s: its third correction
+# at (-1, 1) is a turn of 17.04 s with 30 fan reversals, swinging between 2 and 89 deg (docs/control.md).
+THESIS_SIM_SEED_32 = (0.0656, 49.38)
+
+
+def test_a_first_stop_correction_gets_seed_32_home():
+    from groundstation.sweep.engine import study_figures
+    from groundstation.sweep.figures import WAYPOINT_GOAL
+
+    settings = {"fidelity": "real", "link_profile": "thesis-sim", "correct_omega": 0.3}
+    fig = study_figures([("s32", "waypoints_fast", settings, 32)], "control_goals", 1)["s32"]
+    corner, home = THESIS_SIM_SEED_32
+    assert fig["corner_m"] <= corner + 0.001 and fig["home_s"] <= home + 0.05
+    assert fig["corner_m"] <= WAYPOINT_GOAL["corner_m"] and fig["home_s"] <= WAYPOINT_GOAL["home_s"]
