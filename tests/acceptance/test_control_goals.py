@@ -42,13 +42,13 @@ STOP_PINS = {(5, "thesis-sim"): (11.08, 0.00464, 0.00751), (7, "thesis-sim"): (1
              (2, "thesis-sim"): (10.42, 0.0124, 0.00555), (10, "f2m-f2m-22k"): (10.62, 0.0024, 0.00379)}
 
 # (seed, link): the worst corner's closest approach (m) and the time home is first within 0.1 m (s) of
-# waypoints_fast (align_omega 0.3, the third round; straight_m 0.05 and align_miss 0.5, the fourth), as measured
-# by `python benchmarks/bench_control.py --seeds 1-10 --goals waypoints --settings after --per-seed` (the goal:
-# 0.1 m, 60 s: met by 9/10 seeds on thesis-sim, 10/10 on f2m-f2m-22k; these are the met seeds with the slowest
-# home on each link).  The 'before'
+# waypoints_fast (align_omega 0.3, the third round; straight_m 0.05 and align_miss 0.5, the fourth; correct_omega
+# 0.3, the seventh), as measured by `python benchmarks/bench_control.py --seeds 1-10 --goals waypoints --settings
+# after --per-seed` (the goal: 0.1 m, 60 s: met by 10/10 seeds on both links; these are the seeds with the slowest
+# home on each link; thesis-sim seed 2 was home at 64.00 s without correct_omega).  The 'before'
 # mission (waypoints.toml) is not flown beside them: it reaches home within 60 s on no seed of 1-10 on either
 # link, and a 90 s run is the suite's longest.
-WAYPOINT_PINS = {(3, "thesis-sim"): (0.0696, 57.82), (6, "f2m-f2m-22k"): (0.0639, 58.34)}
+WAYPOINT_PINS = {(2, "thesis-sim"): (0.0661, 59.84), (6, "f2m-f2m-22k"): (0.0639, 56.78)}
 
 
 @pytest.mark.parametrize("seed, link", sorted(WAYPOINT_PINS))

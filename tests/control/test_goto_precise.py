@@ -36,10 +36,11 @@ def test_a_miss_too_far_across_still_turns(vehicle):
 
 
 # f2m-f2m-22k with delay compensation, seed 4: waypoints_fast's worst corner (m) and time home (s), as measured by
-# `python benchmarks/bench_control.py --goals waypoints --seeds 1-10 --settings after --per-seed` on this branch.
+# `python benchmarks/bench_control.py --goals waypoints --seeds 1-10 --settings after --per-seed` (0.0738 m and
+# 51.80 s in the fourth round; with the seventh round's correct_omega 0.0871 m and 50.30 s).
 # Without straight_m and align_miss (the third round's mission) this seed never gets home within the 80 s of the
 # goto phase: the stop at (-1, -1) ends 0.225 m from it and three corrections by turns in place follow.
-F2M_SEED_4 = (0.0738, 51.80)
+F2M_SEED_4 = (0.0871, 50.30)
 
 
 def test_waypoints_fast_gets_home_on_the_slow_link():
