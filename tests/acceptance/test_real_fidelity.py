@@ -198,7 +198,8 @@ def test_waypoints_reaches_the_first_waypoint():
 
 
 @pytest.mark.xfail(strict=True, reason=ARMING_START + "corner [-1, 1] is not reached within the mission on its "
-                   "seed (issue 18: waypoints that always arrive is open)")
+                   "seed with the thesis-era goto settings of waypoints.toml (issue 18's waypoints_fast, "
+                   "tests/acceptance/test_control_goals.py, is the square that arrives)")
 def test_waypoints_visits_the_corners_in_order():
     """The square's four corners, each within 0.15 m (the goto tolerance 0.1 m plus the INS's few cm), in order,
     and the craft never leaves the room's square it is flying (no orbit about an aim)."""
